@@ -98,8 +98,10 @@ def node_args(name: str, args, mode: str, others) -> list[str]:
     out = []
     if name == "plant":
         out += ["-p", f"duration:={args.duration}"]
-        # lockstep: step 0 waits for every other node; realtime: the clock for the recorder
-        wait = others if mode == "lockstep" else [n for n in others if n == contract.RECORDER]
+        # step 0 (lockstep) or the clock (realtime) waits until every other node listens: a
+        # realtime duration is then the loop's, not the graph's start-up (a plant whose clock
+        # started while a controller was still building ran a 2 s run with no command at all)
+        wait = [n for n in others if n in (*contract.LOOP_NODES, contract.RECORDER)]
         if wait:
             out += ["-p", f"wait_for:={','.join(wait)}"]
     if args.rt_priority:
