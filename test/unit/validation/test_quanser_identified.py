@@ -2,8 +2,8 @@
 
 The full re-run takes minutes (docs/validation.md: the wall time and load), so it runs only with
 TLFM_SLOW=1 (marked slow); the default check is cheap: the shipped file loads, its header's
-final cost is what the re-simulation of the shipped run gives for its values (the same
-numbers, to rounding), and the fit is better than the nominal profile by the recorded margin.
+final cost is what the re-simulation of the shipped run gives for its values (to the spread
+across CPUs, PLATFORM_SPREAD; bit for bit on the fitting machine), and the fit is better than the nominal profile by the recorded margin.
 """
 import os
 import re
@@ -35,10 +35,19 @@ def _cost(p):
     return 0.5 * float(r @ r)
 
 
+#: relative spread of the re-simulated cost across CPUs: the drives' Coulomb friction
+#: (stick-slip) turns last-bit differences of the BLAS kernels OpenBLAS picks for the CPU
+#: into 0.16 % of the cost. Measured for the shipped values: 0.00718343 (the header, written
+#: on the fitting machine), 0.00719448 (an AMD EPYC, OpenBLAS's Zen/Haswell kernels),
+#: 0.00718304 (the same machine with OPENBLAS_CORETYPE=Sandybridge). The nominal profile
+#: costs 0.0213: a wrong data file, model or profile is far outside this band.
+PLATFORM_SPREAD = 5e-3
+
+
 def test_the_shipped_fit_reproduces_its_cost():
     _, start, final = _header()
     fitted = params.load("quanser-identified")
-    assert _cost(fitted) == pytest.approx(final, rel=1e-8)   # the header keeps 9 digits
+    assert _cost(fitted) == pytest.approx(final, rel=PLATFORM_SPREAD)
     assert final < 0.5 * start
 
 
