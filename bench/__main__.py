@@ -1,7 +1,7 @@
 """python -m bench [--out PATH] [--quick] [--only NAME,...]: measure, print a table, write JSON.
 
 Figures (docs/performance.md): plant, offline, accuracy, setup, scaling, realtime, lockstep,
-profile, bags, bag_stream, sweep, reproduce, viz, viz_rt (the live view's effect on the loop).
+profile, bags, bag_stream, sweep, reproduce, lyapunov, viz, viz_rt (the live view's effect on the loop).
 Figures that start ROS nodes need DDS confined to this machine: when the
 environment does not show scripts/private-net's settings, the bench re-runs itself through
 scripts/private-net (``make bench`` already does).
@@ -42,6 +42,7 @@ FIGURES = {
     "bag_stream": ("bench.bag_stream", True, 300),
     "sweep": ("bench.sweep", False, 90),
     "reproduce": ("bench.reproduce", False, 120),
+    "lyapunov": ("bench.lyapunov", False, 15),
     "viz": ("bench.viz", True, 300),
     "viz_rt": ("bench.viz:run_rt", True, 300),
 }

@@ -180,14 +180,6 @@ def test_from_params_rejects_bad_dt():
         from_params({}, dt=0.0)
 
 
-def test_largest_lyapunov_is_fast():
-    largest_lyapunov(PAPER, Y0, duration_s=1.0)  # compile or load from cache
-    import time
-    start = time.perf_counter()
-    largest_lyapunov(CHAOTIC, Y0)
-    assert time.perf_counter() - start < 1.0
-
-
 def test_numba_cache_dir_is_used(tmp_path):
     root = Path(__file__).resolve().parents[3]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=str(root))
