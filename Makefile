@@ -29,13 +29,16 @@ $(STAMP): setup.py package.xml
 demo: $(STAMP)
 	$(ISOLATE) $(VENV)/bin/tlfm demo --out runs/demo
 
-# test: the suite without the slow_e2e combinations (test/README.md); test-all: everything
+# test: the suite without the slow_e2e combinations (test/README.md); test-all: everything.
+# Two workers: the graph tests one at a time on one (test/conftest.py groups them), the unit
+# tests on the other. No reruns: pytest-rerunfailures (a dependency of colcon) is switched off.
+PYTEST := $(PY) -m pytest -q -p no:rerunfailures -n 2 --dist loadgroup
 test: $(STAMP)
-	$(ISOLATE) $(PY) -m pytest -q -m "not slow_e2e" || { rc=$$?; [ $$rc -ne 5 ] || \
+	$(ISOLATE) $(PYTEST) -m "not slow_e2e" || { rc=$$?; [ $$rc -ne 5 ] || \
 	  echo "make test: pytest collected no tests (exit 5)" >&2; exit $$rc; }
 
 test-all: $(STAMP)
-	$(ISOLATE) $(PY) -m pytest -q
+	$(ISOLATE) $(PYTEST)
 
 bench: $(STAMP)
 	$(ISOLATE) $(PY) -m bench --out bench/results/latest.json
