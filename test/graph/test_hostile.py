@@ -1,7 +1,7 @@
 """Hostile commands from a foreign node, and who can read the commands (REP 2003).
 
 test/hostile_commander.py floods /tlfm/motor_voltage_stamped, reliable, with NaN, ±inf,
-wrong lengths and names, future stamps, ±1e9 and ±1e308 V at 10 kHz for 10 s.
+wrong lengths and names, future stamps, ±1e9 and ±1e308 V at 10 kHz for FLOOD_S = 4 s.
 
 - The plant alone (paper profile with end stops: ideal sensors, so every state's effort
   tells the voltage applied over its period exactly): it keeps publishing finite, bounded
@@ -40,7 +40,14 @@ from tlfm_ros.ros.health_listener import values  # noqa: E402
 
 pytestmark = pytest.mark.graph
 COMMANDER = Path(__file__).resolve().parents[1] / "hostile_commander.py"
-FLOOD_S = 10.0
+#: s of flood. The commander sends its 12 bad kinds one after the other, 10 messages a
+#: millisecond: each kind comes ≈ 800 times a second, and the command a period applies (the
+#: last one of the period) changes kind from period to period, so every second of the flood
+#: shows the same thing. 4 s gives the plant's own stepping rate (/diagnostics, 1 Hz) two whole
+#: flooded seconds after the first, hundreds of rejected and beyond-the-rails commands a
+#: second (what the plant takes in of the flood depends on the CPU it gets), and the loop a flood four times the 1 s windows its recovery is
+#: judged over. (It was 10 s: the same behaviour, 12 s more of pytest time.)
+FLOOD_S = 4.0
 BEST_EFFORT = QoSProfile(depth=50000, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: as rclcpp's SystemDefaultsQoS, which forward_command_controller subscribes its commands with
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -50,11 +57,17 @@ class Record:
     """Messages of some topics on the probe, each with its arrival (monotonic s)."""
 
     def __init__(self, probe, topics):
+        self.node = probe.node
         self.got = {t: [] for t in topics}
-        for topic, (msg_type, profile) in topics.items():
-            probe.node.create_subscription(
-                msg_type, topic, lambda m, t=topic: self.got[t].append((time.monotonic(), m)),
-                profile)
+        self.subs = [probe.node.create_subscription(
+            msg_type, topic, lambda m, t=topic: self.got[t].append((time.monotonic(), m)),
+            profile) for topic, (msg_type, profile) in topics.items()]
+
+    def close(self):
+        """Unsubscribe (the loop's probe serves several tests)."""
+        for sub in self.subs:
+            self.node.destroy_subscription(sub)
+        self.subs = []
 
     def since(self, topic, t0, t1=float("inf")):
         return [m for t, m in self.got[topic] if t0 <= t < t1]
@@ -154,7 +167,8 @@ def test_the_plant_stays_physical_under_hostile_commands(tmp_path, ros_env, proc
     # the loop's rate is the plant's own count (stepping); the best-effort probe only needs
     # enough states to judge them (it received 60-98 % of them; gaps printed)
     assert published > 0.1 * rate
-    assert rejected > 1000 and beyond > 1000
+    # counted, as many a flooded second as over the 10 s flood this was (more than 1000 each)
+    assert rejected > 100 * FLOOD_S and beyond > 100 * FLOOD_S
     assert any(level == 1 and "beyond the rails" in msg for level, msg, _ in command)
     assert any(level == 1 and "rejected" in msg for level, msg, _ in rec.statuses("plant: input"))
     # good commands: OK again (the first report after them may still count the flood's end)
@@ -178,34 +192,40 @@ TRACKING = 0.01
 
 @pytest.fixture(scope="module")
 def loop(tmp_path_factory):
-    """The running graph: (env, `tlfm up` process, processes)."""
+    """The running graph: (env, `tlfm up` process, processes, a probe that has discovered the
+    graph; each test subscribes what it reads and unsubscribes at its end)."""
     tmp = tmp_path_factory.mktemp("loop")
     cfg = tmp / "rig500_no_watchdog.yaml"
     cfg.write_text(yaml.safe_dump(RIG.to_ros()))
     env = rosgraph.make_env()
     procs = rosgraph.Processes(tmp)
-    up = procs.start([sys.executable, "-m", "tlfm_ros.cli", "up", "--mode", "realtime",
-                      "--config", str(cfg), "--duration", "300", "--run-dir", str(tmp / "up")], env)
-    with rosgraph.Probe(env) as probe:
-        rec = Record(probe, {c.MOTOR_VOLTAGE_STAMPED: (JointState, BEST_EFFORT)})
-        deadline = time.monotonic() + 120
-        while len(rec.since(c.MOTOR_VOLTAGE_STAMPED, time.monotonic() - 1.0)) < 0.5 * RIG["loop.rate"]:
-            assert time.monotonic() < deadline and up.popen.poll() is None, up.stderr()[-3000:]
-            spin(probe, 0.2)
-    yield env, up, procs
-    procs.stop_all()
+    try:   # stopped also when the graph never comes up
+        up = procs.start([sys.executable, "-m", "tlfm_ros.cli", "up", "--mode", "realtime",
+                          "--config", str(cfg), "--duration", "300", "--run-dir", str(tmp / "up")],
+                         env)
+        with rosgraph.Probe(env) as probe:
+            rec = Record(probe, {c.MOTOR_VOLTAGE_STAMPED: (JointState, BEST_EFFORT)})
+            deadline = time.monotonic() + 120
+            while len(rec.since(c.MOTOR_VOLTAGE_STAMPED,
+                                time.monotonic() - 1.0)) < 0.5 * RIG["loop.rate"]:
+                assert time.monotonic() < deadline and up.popen.poll() is None, up.stderr()[-3000:]
+                spin(probe, 0.2)
+            rec.close()
+            yield env, up, procs, probe
+    finally:
+        procs.stop_all()
 
 
 def test_reliable_and_best_effort_readers_both_get_the_commands(loop):
-    env, up, _ = loop
+    _, up, _, probe = loop
     rate = RIG["loop.rate"]
-    with rosgraph.Probe(env) as probe:
-        rec = Record(probe, {c.MOTOR_VOLTAGE: (Float64MultiArray, RELIABLE),
-                             c.JOINT_STATES: (JointState, RELIABLE),
-                             c.MOTOR_VOLTAGE_STAMPED: (JointState, BEST_EFFORT)})
-        best = []
-        probe.node.create_subscription(Float64MultiArray, c.MOTOR_VOLTAGE,
-                                       lambda m: best.append(time.monotonic()), BEST_EFFORT)
+    rec = Record(probe, {c.MOTOR_VOLTAGE: (Float64MultiArray, RELIABLE),
+                         c.JOINT_STATES: (JointState, RELIABLE),
+                         c.MOTOR_VOLTAGE_STAMPED: (JointState, BEST_EFFORT)})
+    best = []
+    best_sub = probe.node.create_subscription(Float64MultiArray, c.MOTOR_VOLTAGE,
+                                              lambda m: best.append(time.monotonic()), BEST_EFFORT)
+    try:
         deadline = time.monotonic() + 30
         while not (rec.got[c.MOTOR_VOLTAGE] and best and rec.got[c.JOINT_STATES]):
             assert time.monotonic() < deadline, up.stderr()[-3000:]
@@ -214,6 +234,9 @@ def test_reliable_and_best_effort_readers_both_get_the_commands(loop):
         t0 = time.monotonic()
         spin(probe, 3.0)
         t1 = time.monotonic()
+    finally:
+        rec.close()
+        probe.node.destroy_subscription(best_sub)
     reliable = len(rec.since(c.MOTOR_VOLTAGE, t0, t1)) / (t1 - t0)
     best_effort = len([t for t in best if t0 <= t < t1]) / (t1 - t0)
     states = len(rec.since(c.JOINT_STATES, t0, t1)) / (t1 - t0)
@@ -230,15 +253,15 @@ def test_reliable_and_best_effort_readers_both_get_the_commands(loop):
 
 
 def test_the_loop_recovers_from_hostile_commands(loop):
-    env, up, procs = loop
+    env, up, procs, probe = loop
     stops = RIG.array("arm.joint_stops.angle")
     count = 2 * np.pi / (RIG.array("sensors.encoder.counts_per_rev") * RIG.array("motor.gear_ratio"))
-    with rosgraph.Probe(env) as probe:
-        rec = Record(probe, {c.JOINT_STATES: (JointState, BEST_EFFORT),
-                             c.REFERENCE: (JointTrajectory,
-                                           qos.topic_qos(c.REFERENCE, "realtime", "subscriber")),
-                             c.DIAGNOSTICS: (DiagnosticArray, 100)})
-        deadline = time.monotonic() + 60   # a new participant on a loaded machine: discovery
+    rec = Record(probe, {c.JOINT_STATES: (JointState, BEST_EFFORT),
+                         c.REFERENCE: (JointTrajectory,
+                                       qos.topic_qos(c.REFERENCE, "realtime", "subscriber")),
+                         c.DIAGNOSTICS: (DiagnosticArray, 100)})
+    try:
+        deadline = time.monotonic() + 60   # the reference's latched preview, 2 s of states
         while len(rec.got[c.JOINT_STATES]) < 2 * RIG["loop.rate"] or not rec.got[c.REFERENCE]:
             assert time.monotonic() < deadline and up.popen.poll() is None, up.stderr()[-3000:]
             spin(probe, 0.2)
@@ -256,7 +279,8 @@ def test_the_loop_recovers_from_hostile_commands(loop):
             errors.append(rms.max())
             if rms.max() < max(TRACKING, 1.5 * rms_before.max()):
                 recovered = time.monotonic() - t_end
-    refs = [m for _, m in rec.got[c.REFERENCE]]
+    finally:
+        rec.close()
     during = rec.since(c.JOINT_STATES, t_start, t_end)
     pos = np.array([m.position for m in during])
     restarts = max([v.get("observer_restarts", 0) for _, _, v in

@@ -202,10 +202,9 @@ def test_a_split_bag_plays_across_its_files_with_filters(tmp_path, ros_env, proc
 
 
 def test_bad_bag_is_a_clear_error(tmp_path, ros_env, procs):
-    proc = procs.start([sys.executable, "-m", "tlfm_ros.cli", "play", str(tmp_path / "none")],
-                       ros_env)
-    assert proc.popen.wait(timeout=60) == 2
-    assert "no such bag" in proc.stderr() and "Traceback" not in proc.stderr()
+    # the two players run side by side (each start-up ≈ 1.5 s of CPU)
+    missing = procs.start([sys.executable, "-m", "tlfm_ros.cli", "play", str(tmp_path / "none")],
+                          ros_env)
 
     # a chunk that fails mid-way (file 1 of a split bag): played up to it, one error, exit 1
     path = tmp_path / "corrupt"
@@ -222,6 +221,8 @@ def test_bad_bag_is_a_clear_error(tmp_path, ros_env, procs):
     writer.files[1].write_bytes(bytes(data))
     proc = procs.start([sys.executable, "-m", "tlfm_ros.cli", "play", str(path), "--rate", "100"],
                        ros_env)
+    assert missing.popen.wait(timeout=60) == 2
+    assert "no such bag" in missing.stderr() and "Traceback" not in missing.stderr()
     assert proc.popen.wait(timeout=60) == 1, proc.stderr()
     assert "cannot read" in proc.stderr() and "corrupt" in proc.stderr()
     assert "Traceback" not in proc.stderr()

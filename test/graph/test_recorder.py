@@ -12,6 +12,8 @@ import yaml
 from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import Reader
 
+import rosgraph
+
 from tlfm_ros import bag
 from tlfm_ros.core import params
 from tlfm_ros.contract import RUN_TOPICS
@@ -227,17 +229,39 @@ def collapse_leading_repeats(msgs):
     return msgs[:1] + msgs[k:]
 
 
-def test_tlfm_record_adapts_qos_and_stores_the_offered_profile(tmp_path, ros_env, procs, probe):
+@pytest.fixture(scope="module")
+def two_recorders(tmp_path_factory):
+    """Two `tlfm record` processes started side by side in one domain, on topics of their own:
+    {"qos": (process, bag), "split": (process, bag)}, and a probe in their domain."""
+    tmp = tmp_path_factory.mktemp("record")
+    env = rosgraph.make_env()
+    procs = rosgraph.Processes(tmp)
+    try:
+        recs = {
+            "qos": (procs.start([sys.executable, "-m", "tlfm_ros.cli", "record", "--out",
+                                 str(tmp / "qos"), "--topics", "/tlfm/joint_states", "--regex",
+                                 "/qos_test/.*", "--storage", "sqlite3", "--version", "8"], env),
+                    tmp / "qos"),
+            "split": (procs.start([sys.executable, "-m", "tlfm_ros.cli", "record", "--out",
+                                   str(tmp / "split"), "--topics", "/split_test/v", "--max-size",
+                                   "3000", "--compression", "zstd"], env),
+                      tmp / "split"),
+        }
+        with rosgraph.Probe(env) as probe:
+            yield recs, probe
+    finally:
+        procs.stop_all()
+
+
+def test_tlfm_record_adapts_qos_and_stores_the_offered_profile(two_recorders):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     from tlfm_ros.ros import convert
 
-    out = tmp_path / "qos"
-    rec = procs.start([sys.executable, "-m", "tlfm_ros.cli", "record", "--out", str(out),
-                       "--topics", "/tlfm/joint_states", "--regex", "/qos_test/.*",
-                       "--storage", "sqlite3", "--version", "8"], ros_env)
+    recs, probe = two_recorders
+    rec, out = recs["qos"]
     assert rec.wait_for_output("recorder: recording 1 topics", timeout=60), rec.stderr()
     node = probe.node
     be = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -283,33 +307,34 @@ def test_tlfm_record_adapts_qos_and_stores_the_offered_profile(tmp_path, ros_env
 
 
 def test_recorder_stops_after_and_refuses_bad_parameters(tmp_path, ros_env, procs):
+    existing = tmp_path / "taken"
+    existing.mkdir()
+    # the four recorders run side by side (each start-up ≈ 1.5 s of CPU)
     quiet = procs.start([sys.executable, "-m", "tlfm_ros.cli", "record", "--out",
                          str(tmp_path / "quiet"), "--regex", "/nothing/here", "--duration", "0.5"],
                         ros_env)
+    refused = [(procs.start_node("recorder", ros_env, "--ros-args", *args), message)
+               for args, message in ((["-p", f"out:={existing}"], "exists already"),
+                                     (["-p", "out:=''"], "'out'"),
+                                     (["-p", f"out:={tmp_path / 'x'}", "-p", "regex:='('"],
+                                      "bad regex"))]
     assert quiet.popen.wait(timeout=60) == 0, quiet.stderr()
     assert summary(quiet)[1] == {}
     assert (tmp_path / "quiet" / "metadata.yaml").is_file()
-    existing = tmp_path / "taken"
-    existing.mkdir()
-    for args, message in ((["-p", f"out:={existing}"], "exists already"),
-                          (["-p", "out:=''"], "'out'"),
-                          (["-p", f"out:={tmp_path / 'x'}", "-p", "regex:='('"], "bad regex")):
-        proc = procs.start_node("recorder", ros_env, "--ros-args", *args)
+    for proc, message in refused:
         assert proc.popen.wait(timeout=60) == 2
         assert message in proc.stderr(), proc.stderr()
 
 
-def test_tlfm_record_splits_into_zstd_files_of_one_bag(tmp_path, ros_env, procs, probe):
+def test_tlfm_record_splits_into_zstd_files_of_one_bag(two_recorders):
     from mcap.reader import make_reader
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray
 
     from tlfm_ros.ros import convert
 
-    out = tmp_path / "split"
-    rec = procs.start([sys.executable, "-m", "tlfm_ros.cli", "record", "--out", str(out),
-                       "--topics", "/split_test/v", "--max-size", "3000",
-                       "--compression", "zstd"], ros_env)
+    recs, probe = two_recorders
+    rec, out = recs["split"]
     # a type the contract does not know: subscribed once the graph shows a publisher
     pub = probe.node.create_publisher(Float64MultiArray, "/split_test/v",
                                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
