@@ -101,23 +101,36 @@ def test_lifecycle_from_another_process(tmp_path, ros_env, procs, probe):
     def stamp(m):
         return convert.stamp_ns(m.header.stamp)
 
+    def states_after(t_ns, count, timeout=10.0):
+        """Spin until ``count`` states stamped after ``t_ns`` (system time) have come: what
+        the checks below judge, waited for instead of a fixed time (a best-effort probe on a
+        loaded machine receives fewer a second)."""
+        deadline = time.monotonic() + timeout
+        while sum(stamp(m) > t_ns for m in states[-count:]) < count:
+            assert time.monotonic() < deadline, f"{len(states)} states in all"
+            spin(0.05)
+
+    settle = int(0.2e9)   # ns after a transition's answer: 200 periods, the old state gone
+
     assert plant.state() == "unconfigured" and mixer.state() == "unconfigured"
     spin(1.0)
     assert states == [], "unconfigured: nothing published"
 
     # configure: the state at 0 V, whatever is commanded
     feed["command"] = [2.0, -1.0]
-    assert plant("configure")[0] and plant.state() == "inactive"
-    spin(1.0)
+    ok, _, answered = plant("configure")
+    assert ok and plant.state() == "inactive"
+    states_after(answered, int(0.5 / PERIOD) + 1)
     assert len(states) > 0.5 / PERIOD
     assert np.allclose([applied(m) for m in states[-200:]], 0.0, atol=1e-9)
 
     # activate: commands applied; deactivate: 0 V from the next period, state still published
-    assert plant("activate")[0] and plant.state() == "active"
-    spin(1.0)
+    ok, _, answered = plant("activate")
+    assert ok and plant.state() == "active"
+    states_after(answered + settle, 300)
     assert share(states[-300:], [2.0, -1.0]) == 1.0
     ok, sent, answered = plant("deactivate")
-    spin(1.0)
+    states_after(answered, int(0.5 / PERIOD) + 1)
     assert ok and plant.state() == "inactive"
     # the state published right after the last driven one is at 0 V: the period after the
     # transition (and any a late tick integrates with it) is held at 0 V

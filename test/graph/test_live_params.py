@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
+import rosgraph
+
 convert = pytest.importorskip("tlfm_ros.ros.convert")
 from rcl_interfaces.srv import DescribeParameters, SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -47,11 +49,37 @@ def set_one(probe, client, name, value):
     return result.successful, result.reason
 
 
-def test_gains_change_live_and_bad_values_are_refused_with_the_reason(tmp_path, ros_env, procs,
-                                                                      probe):
-    pfile = tmp_path / "rt.yaml"
-    pfile.write_text(yaml.safe_dump(P.to_ros()))
-    proc = procs.start_node("slow_controller", ros_env, "--ros-args", "--params-file", str(pfile))
+@pytest.fixture(scope="module")
+def nodes(tmp_path_factory):
+    """Both tests' nodes, started together so that their start-ups overlap, each test's in a
+    domain of its own (the probe's joint states must reach the slow controller alone):
+    {"gains": (env, slow controller), "limits": (env, plant, reference)}."""
+    tmp = tmp_path_factory.mktemp("live")
+    gains_env = rosgraph.make_env()
+    limits_env = rosgraph.make_env(int(gains_env["ROS_DOMAIN_ID"]) % 100 + 1)
+    rt, rig = tmp / "rt.yaml", tmp / "rig_rt.yaml"
+    rt.write_text(yaml.safe_dump(P.to_ros()))
+    rig.write_text(yaml.safe_dump(params.load("rig", loop__mode="realtime").to_ros()))
+    procs = rosgraph.Processes(tmp)
+    try:
+        yield {"gains": (gains_env, procs.start_node("slow_controller", gains_env, "--ros-args",
+                                                     "--params-file", str(rt))),
+               "limits": (limits_env,
+                          procs.start_node("plant", limits_env, "--ros-args", "--params-file",
+                                           str(rig), "-p", "autostart:=true"),
+                          procs.start_node("reference", limits_env, "--ros-args",
+                                           "--params-file", str(rig)))}
+    finally:
+        procs.stop_all()
+
+
+def test_gains_change_live_and_bad_values_are_refused_with_the_reason(nodes):
+    env, proc = nodes["gains"]
+    with rosgraph.Probe(env) as probe:
+        gains_change_live(probe, proc)
+
+
+def gains_change_live(probe, proc):
     node = probe.node
     torques = []
     node.create_subscription(JointState, c.SLOW_TORQUE, torques.append,
@@ -119,18 +147,18 @@ def test_gains_change_live_and_bad_values_are_refused_with_the_reason(tmp_path, 
     assert "Traceback" not in proc.stderr()
 
 
-def test_safety_limits_and_the_reference_change_live(tmp_path, ros_env, procs, probe):
+def test_safety_limits_and_the_reference_change_live(nodes):
     """The plant's watchdog takes a new joint limit at once (the arm at its initial 0.1 rad
     is then beyond 0.05 rad: tripped, ERROR); the reference plays a new offset from the window
-    in play on."""
+    in play on (rig profile, realtime)."""
+    env, plant, reference = nodes["limits"]
+    with rosgraph.Probe(env) as probe:
+        limits_change_live(probe, plant, reference)
+
+
+def limits_change_live(probe, plant, reference):
     from diagnostic_msgs.msg import DiagnosticArray
 
-    p = params.load("rig", loop__mode="realtime")
-    pfile = tmp_path / "rig_rt.yaml"
-    pfile.write_text(yaml.safe_dump(p.to_ros()))
-    plant = procs.start_node("plant", ros_env, "--ros-args", "--params-file", str(pfile),
-                             "-p", "autostart:=true")
-    reference = procs.start_node("reference", ros_env, "--ros-args", "--params-file", str(pfile))
     node = probe.node
     previews, statuses = [], []
     node.create_subscription(JointTrajectory, c.REFERENCE, previews.append,
