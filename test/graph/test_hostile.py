@@ -45,8 +45,9 @@ COMMANDER = Path(__file__).resolve().parents[1] / "hostile_commander.py"
 #: last one of the period) changes kind from period to period, so every second of the flood
 #: shows the same thing. 4 s gives the plant's own stepping rate (/diagnostics, 1 Hz) two whole
 #: flooded seconds after the first, hundreds of rejected and beyond-the-rails commands a
-#: second (what the plant takes in of the flood depends on the CPU it gets), and the loop a flood four times the 1 s windows its recovery is
-#: judged over. (It was 10 s: the same behaviour, 12 s more of pytest time.)
+#: second (how much of the flood the plant takes in depends on the CPU it gets: 200-600/s seen
+#: at load 9), and the loop a flood four times the 1 s windows its recovery is judged over.
+#: (It was 10 s: the same behaviour, 12 s more of pytest time.)
 FLOOD_S = 4.0
 BEST_EFFORT = QoSProfile(depth=50000, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: as rclcpp's SystemDefaultsQoS, which forward_command_controller subscribes its commands with
