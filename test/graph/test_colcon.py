@@ -105,37 +105,77 @@ def _own_parameters(name, ws):
     return ""
 
 
-#: started from the installed copy in `make test`: the managed plant (numba compiling for the
-#: installed copy), the player (a bag) and the viz node (its Foxglove server); the others run
-#: the same installed wrapper and package code (test_every_console_script_is_an_executable
+#: started from the installed copy in `make test`: the managed plant (its numba kernels, loaded
+#: for the installed copy), the player (a bag) and the viz node (its Foxglove server); the others
+#: run the same installed wrapper and package code (test_every_console_script_is_an_executable
 #: checks each is installed), so their start is under `make test-all` (slow_e2e)
 STARTED_IN_MAKE_TEST = ("plant", "player", "viz")
+UP_S = 2.0   # s each node must stay up after joining
 
 
-@pytest.mark.parametrize("name", [
-    name if name in STARTED_IN_MAKE_TEST else pytest.param(name, marks=pytest.mark.slow_e2e)
-    for name in rosgraph.setup_nodes()])
-def test_installed_node_starts(ws, ros_env, procs, probe, name):
-    """What `ros2 run tlfm_ros <name>` runs joins the graph, stays up, exits 0 on SIGINT.
+def seeded_numba_cache(ws, tmp):
+    """A NUMBA_CACHE_DIR holding this checkout's compiled kernels (`make venv`'s precompile)
+    under the installed copy's names: numba keys a kernel's cache by its source file's folder
+    and checks it against the file's content (sha256), so the installed copy of the same
+    sources loads them instead of compiling from scratch (≈15 s for the plant; compiling is
+    covered by tlfm_ros.offline.precompile and test_first_hour's first-sim test). Also keeps
+    every run from adding a folder per workspace to the venv's cache. A kernel not found there
+    is compiled as before, into this folder."""
+    from numba.core.caching import UserProvidedCacheLocator as Locator
 
-    Startup may include numba compiling for the installed copy, hence the long first wait.
-    """
-    module = prefix(ws) / PYLIB / "tlfm_ros/nodes" / name
-    if not (module.with_suffix(".py").is_file() or (module / "__init__.py").is_file()):
-        pytest.skip(f"tlfm_ros.nodes.{name} is not written yet")
+    cache = tmp / "numba-cache"
+    cache.mkdir()
+    source = Path(os.environ.get("NUMBA_CACHE_DIR", ""))
+    installed = prefix(ws) / PYLIB / "tlfm_ros"
+    for folder in (REPO / "tlfm_ros", *(REPO / "tlfm_ros").rglob("*/")):
+        marker = folder / "__init__.py"
+        have = source / Locator.get_suitable_cache_subpath(str(marker))
+        if source.name and have.is_dir():
+            twin = installed / folder.relative_to(REPO / "tlfm_ros") / "__init__.py"
+            shutil.copytree(have, cache / Locator.get_suitable_cache_subpath(str(twin)))
+    return cache
+
+
+def start_installed_nodes(ws, ros_env, procs, probe, tmp_path, names):
+    """What `ros2 run tlfm_ros <name>` runs, for each of names started at once: each joins the
+    graph, stays up UP_S, exits 0 on SIGINT with no traceback (each judged on its own)."""
+    env = dict(ros_env, NUMBA_CACHE_DIR=str(seeded_numba_cache(ws, tmp_path)))
     params = prefix(ws) / "share/tlfm_ros/config/tlfm.yaml"
-    command = (
-        f"source {ws}/install/setup.bash && exec {prefix(ws)}/lib/tlfm_ros/{name}"
-        f" --ros-args --params-file {params}{_own_parameters(name, ws)}"
-    )
-    if name == "quanser_driver":   # its board: the test double of quanser.hardware
-        ros_env = dict(ros_env, PYTHONPATH=f"{REPO / 'test/hil_double'}:{ros_env['PYTHONPATH']}")
-    proc = procs.start([str(REPO / "scripts/private-net"), "bash", "-c", command], ros_env)
-    joined = probe.wait_for_node(name, timeout=STARTUP_S, topic_prefix="/tlfm/")
-    assert proc.popen.poll() is None, f"{name} exited early:\n{proc.stderr()}"
-    assert joined, f"{name} has no /tlfm topic after {STARTUP_S} s:\n{proc.stderr()}"
-    time.sleep(2.0)
-    assert proc.popen.poll() is None, f"{name} exited:\n{proc.stderr()}"
-    proc.send(signal.SIGINT)
-    assert proc.popen.wait(30) == 0, proc.stderr()
-    assert "Traceback" not in proc.stderr()
+    started = {}
+    for name in names:
+        module = prefix(ws) / PYLIB / "tlfm_ros/nodes" / name
+        assert module.with_suffix(".py").is_file() or (module / "__init__.py").is_file(), name
+        command = (
+            f"source {ws}/install/setup.bash && exec {prefix(ws)}/lib/tlfm_ros/{name}"
+            f" --ros-args --params-file {params}{_own_parameters(name, ws)}"
+        )
+        node_env = env
+        if name == "quanser_driver":   # its board: the test double of quanser.hardware
+            node_env = dict(env, PYTHONPATH=f"{REPO / 'test/hil_double'}:{env['PYTHONPATH']}")
+        started[name] = procs.start([str(REPO / "scripts/private-net"), "bash", "-c", command],
+                                    node_env)
+    deadline = time.monotonic() + STARTUP_S
+    for name, proc in started.items():
+        joined = probe.wait_for_node(name, timeout=max(0.0, deadline - time.monotonic()),
+                                     topic_prefix="/tlfm/")
+        assert proc.popen.poll() is None, f"{name} exited early:\n{proc.stderr()}"
+        assert joined, f"{name} has no /tlfm topic after {STARTUP_S} s:\n{proc.stderr()}"
+    time.sleep(UP_S)   # each has joined: now it must stay up
+    for name, proc in started.items():
+        assert proc.popen.poll() is None, f"{name} exited:\n{proc.stderr()}"
+    for proc in started.values():
+        proc.send(signal.SIGINT)
+    for name, proc in started.items():
+        assert proc.popen.wait(30) == 0, f"{name}: {proc.stderr()}"
+        assert "Traceback" not in proc.stderr(), f"{name}: {proc.stderr()}"
+
+
+def test_installed_nodes_start(ws, ros_env, procs, probe, tmp_path):
+    """The plant, the player and the viz node as installed, started together."""
+    start_installed_nodes(ws, ros_env, procs, probe, tmp_path, STARTED_IN_MAKE_TEST)
+
+
+@pytest.mark.slow_e2e   # the same wrapper and code as test_installed_nodes_start's
+def test_the_other_installed_nodes_start(ws, ros_env, procs, probe, tmp_path):
+    others = [name for name in rosgraph.setup_nodes() if name not in STARTED_IN_MAKE_TEST]
+    start_installed_nodes(ws, ros_env, procs, probe, tmp_path, others)
