@@ -1,5 +1,6 @@
 """A bad parameter file stops every node executable and the tools at once: exit code 2, one
 `error:` line on stderr naming the file and the key, no traceback, nothing left running."""
+import os
 import random
 import signal
 import subprocess
@@ -93,30 +94,46 @@ def test_every_node_exits_2_on_a_bad_params_file(tmp_path, procs, pairs):
 
 #: `tlfm sim` with every bad file; `tlfm up` (the same validation, params.py, before anything
 #: starts) with a bad value and a missing file in `make test`, the other two under slow_e2e
-TOOL_RUNS = [("sim", case) for case in BAD] + [
-    ("up", case) if case in ("negative_mass", "missing_file")
-    else pytest.param("up", case, marks=pytest.mark.slow_e2e) for case in BAD]
+TOOL_RUNS = [("sim", case) for case in BAD] + [("up", "negative_mass"), ("up", "missing_file")]
+MORE_TOOL_RUNS = [("up", "unknown_key"), ("up", "wrong_type")]
+SYNTAX = "syntax"   # a YAML syntax error, for `tlfm sim`
 
 
-@pytest.mark.parametrize("command, case", TOOL_RUNS)
-def test_tlfm_tools_exit_2_on_a_bad_config(tmp_path, case, command):
-    path = write_bad(tmp_path, case)
-    out = tmp_path / "out"
+def tool_argv(tmp_path, command, case):
+    """(argv of `tlfm COMMAND` on the bad file of case, the file, its output folder)."""
+    if case == SYNTAX:
+        path = tmp_path / "syntax.yaml"
+        path.write_text("/**:\n  ros__parameters:\n    loop: [rate: 3\n")
+    else:
+        path = write_bad(tmp_path / command, case)
+    out = tmp_path / command / f"{case}-out"
     extra = ["--out", str(out)] if command == "sim" else ["--run-dir", str(out)]
-    proc = subprocess.run([sys.executable, "-m", "tlfm_ros.cli", command, "--config", str(path),
-                           "--duration", "0.1", *extra],
-                          capture_output=True, text=True, timeout=120)
-    needles = BAD[case][1] if BAD[case][0] is not None else ("no such config file",)
-    line = check_failure(proc.returncode, proc.stderr, path, needles, f"tlfm {command}/{case}")
-    assert line.startswith(f"tlfm {command}: error: {path}: ")
-    assert not out.exists(), "nothing is written for a config that does not validate"
+    return ([sys.executable, "-m", "tlfm_ros.cli", command, "--config", str(path),
+             "--duration", "0.1", *extra], path, out)
 
 
-def test_tlfm_sim_yaml_syntax_error_is_one_line(tmp_path):
-    path = tmp_path / "syntax.yaml"
-    path.write_text("/**:\n  ros__parameters:\n    loop: [rate: 3\n")
-    proc = subprocess.run([sys.executable, "-m", "tlfm_ros.cli", "sim", "--config", str(path),
-                           "--duration", "0.1", "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=120)
-    check_failure(proc.returncode, proc.stderr, path, ("not valid YAML", "line 3"), "syntax")
-
+@pytest.mark.parametrize("runs", [
+    pytest.param(TOOL_RUNS + [("sim", SYNTAX)], id="make-test"),
+    pytest.param(MORE_TOOL_RUNS, id="more", marks=pytest.mark.slow_e2e)])
+def test_tlfm_tools_exit_2_on_a_bad_config(tmp_path, procs, runs):
+    """Every run started at once (a process each, ≈1.5 CPU-s of imports), each judged on its
+    own exit code and line; a YAML syntax error is one line naming the file and the line."""
+    (tmp_path / "sim").mkdir()
+    (tmp_path / "up").mkdir()
+    started = []
+    for command, case in runs:
+        argv, path, out = tool_argv(tmp_path, command, case)
+        started.append((command, case, path, out, procs.start(argv, dict(os.environ))))
+    for command, case, path, out, proc in started:
+        what = f"tlfm {command}/{case}"
+        try:
+            rc = proc.popen.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{what} still running after 120 s: {proc.stderr()[-2000:]!r}")
+        if case == SYNTAX:
+            needles = ("not valid YAML", "line 3")
+        else:
+            needles = BAD[case][1] if BAD[case][0] is not None else ("no such config file",)
+        line = check_failure(rc, proc.stderr(), path, needles, what)
+        assert line.startswith(f"tlfm {command}: error: {path}: "), what
+        assert not out.exists(), f"{what}: nothing is written for a config that does not validate"
