@@ -114,17 +114,23 @@ def test_the_walkthrough_installs_a_renamed_example_and_runs_it_everywhere(tmp_p
                            str(pkg)], env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
     assert done.returncode == 0, done.stderr[-3000:]
 
-    # 6. (started now, checked below: the longest step; lockstep gives the same bits however
-    # loaded the machine is)
+    # 3.-6. started together, checked in turn: the blocks after the install do not depend on
+    # each other but for runs/ (sim makes it; the sweep block writes its file there, so it
+    # starts once the sim is done) and the sweep's second run (after the first); lockstep gives
+    # the same bits however loaded the machine is
     up = start(block(blocks, "cli up "))
+    own_tests = start(block(blocks, "-m pytest"))
+    listed = start(block(blocks, "cli controllers"))
+    simulated = start(block(blocks, "cli sim "))
+    analyzed = start(block(blocks, "cli analyze "))
 
     # 3. its own tests
-    code, out, err = sh(block(blocks, "-m pytest"))
+    code, out, err = finish(own_tests)
     assert code == 0 and re.search(r"\b\d+ passed in\b", out) and "failed" not in out, \
         out[-3000:] + err[-2000:]
 
     # 4. listed, with its parameters under its new name, nothing left out
-    code, out, err = sh(block(blocks, "cli controllers"))
+    code, out, err = finish(listed)
     assert code == 0, err[-2000:]
     assert f"  {NAME} (whole, reads delta) tlfm_{NAME}.law.JointPid [{NAME}:" in out, out
     for key in ("kp", "kd", "ki", "torque_limit"):
@@ -132,12 +138,14 @@ def test_the_walkthrough_installs_a_renamed_example_and_runs_it_everywhere(tmp_p
     assert "left out" not in out + err, out + err
 
     # 5. offline, with a gain set on the command line; linearised with its integrator
-    code, out, err = sh(block(blocks, "cli sim "))
+    code, out, err = finish(simulated)
     assert code == 0 and f"{NAME} / paper: 1 s simulated" in out, err[-3000:]
+    sweep_block = block(blocks, "cli sweep ")
+    swept = start(sweep_block)
     sim = work / "runs" / NAME
     effective = yaml.safe_load((sim / "params.yaml").read_text())["/**"]["ros__parameters"]
     assert effective["controller"][NAME]["ki"] == [50.0, 10.0]
-    code, out, err = sh(block(blocks, "cli analyze "))
+    code, out, err = finish(analyzed)
     assert code == 0, err[-3000:]
     result = json.loads(out)
     assert result["controller"] == NAME and isinstance(result["max_real"], float)
@@ -157,9 +165,9 @@ def test_the_walkthrough_installs_a_renamed_example_and_runs_it_everywhere(tmp_p
         assert np.array_equal(bits(graph[column]), bits(offline[column])), column
     assert np.abs(graph["tau_f_1"]).max() > 0.1 and not np.any(graph["tau_s_1"])  # τ: the law's
 
-    # 7. a sweep by name; once the law's code changes, the same command computes it anew
-    sweep_block = block(blocks, "cli sweep ")
-    code, out, err = sh(sweep_block)
+    # 7. a sweep by name (started above); once the law's code changes, the same command
+    # computes it anew
+    code, out, err = finish(swept)
     assert code == 0 and "2 cases run (2 ok), 0 already done" in out, out + err[-3000:]
     out_dir = work / "runs" / f"{NAME}_sweep"
     first = store.read(out_dir)
