@@ -146,8 +146,22 @@ class Processes:
         """Run tlfm_ros.nodes.<name> (its main()) with this Python."""
         return self.start(launcher.node_argv(name, ros_args), env)
 
-    def stop_all(self):
-        """Stop every process, then remove the Fast DDS files they left that nobody uses."""
+    def stop_all(self, together=False):
+        """Stop every process, then remove the Fast DDS files they left that nobody uses.
+
+        together: SIGINT to all first, so their stops (≈1.5 s each) overlap; those still
+        running 3 s later get SIGKILL."""
+        if together:
+            running = [proc for proc in self.started if proc.popen.poll() is None]
+            for proc in running:
+                proc.snapshot_shm()
+                proc.send(signal.SIGINT)
+            deadline = time.monotonic() + 3.0
+            for proc in running:
+                try:
+                    proc.popen.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    proc.stop(signal.SIGKILL)
         for proc in self.started:
             proc.stop(timeout=3.0)
         launcher.remove_stale_shm(set().union(*(proc.shm for proc in self.started)))

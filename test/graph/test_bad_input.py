@@ -73,7 +73,7 @@ def nodes(tmp_path_factory):
             args += ["-p", "use_sim_time:=true"]
         out[key] = (registry.start_node(name, env, *args), env)
     yield out
-    registry.stop_all()
+    registry.stop_all(together=True)
 
 
 class Bench:
