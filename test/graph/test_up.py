@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import rosgraph
 from tlfm_ros import contract
 
 pytestmark = pytest.mark.graph
@@ -89,17 +90,42 @@ def test_up_runs_the_loop_and_ends_on_time(mode, compose, record, tmp_path, ros_
             assert recorded > 0.7 * expected
 
 
-def test_record_into_an_existing_bag_is_refused_before_anything_starts(tmp_path, ros_env, procs):
-    (tmp_path / "old.bag").mkdir()
-    code, err, wall = up(procs, ros_env, tmp_path, "--mode", "realtime", "--duration", "1",
-                         "--record", str(tmp_path / "old.bag"))
+#: the starts refused before anything starts ({tmp}: the fixture's folder, holding old.bag)
+REFUSED = {"existing_bag": ["--mode", "realtime", "--duration", "1", "--record", "{tmp}/old.bag"],
+           "lockstep_without_plant": ["--mode", "lockstep", "--without", "plant",
+                                      "--duration", "1"]}
+
+
+@pytest.fixture(scope="module")
+def refused(tmp_path_factory):
+    """name -> (exit code, stderr, wall s) of each REFUSED `tlfm up`, all started at once
+    (each is ≈2-3 CPU-s of imports before it refuses; wall: from the start to its end seen)."""
+    tmp = tmp_path_factory.mktemp("refused")
+    (tmp / "old.bag").mkdir()
+    registry = rosgraph.Processes(tmp)
+    env = rosgraph.make_env()
+    t0 = time.monotonic()
+    started = {name: registry.start([sys.executable, "-m", "tlfm_ros.cli", "up", "--run-dir",
+                                     str(tmp / name), *[a.format(tmp=tmp) for a in args]], env)
+               for name, args in REFUSED.items()}
+    results = {}
+    try:
+        for name, proc in started.items():
+            proc.popen.wait(timeout=ALLOWANCE_S + 30)
+            results[name] = (proc.popen.returncode, proc.stderr(), time.monotonic() - t0)
+    finally:
+        registry.stop_all()
+    return results
+
+
+def test_record_into_an_existing_bag_is_refused_before_anything_starts(refused):
+    code, err, wall = refused["existing_bag"]
     assert code == 2 and "exists already" in err and "[launch] started" not in err
     assert wall < 30
 
 
-def test_lockstep_without_the_plant_is_refused_in_one_line(tmp_path, ros_env, procs):
-    code, err, wall = up(procs, ros_env, tmp_path, "--mode", "lockstep", "--without", "plant",
-                         "--duration", "1")
+def test_lockstep_without_the_plant_is_refused_in_one_line(refused):
+    code, err, wall = refused["lockstep_without_plant"]
     assert code == 2
     assert "lockstep needs the plant" in err and wall < 30
 
