@@ -113,16 +113,45 @@ def test_a_mixer_that_answers_no_state_is_warned_about_once_per_quiet_spell():
     assert len(said) == 2
 
 
-@pytest.mark.parametrize("flag", ["--help", "-h"])
-def test_a_node_executable_prints_its_help(flag):
-    import subprocess
+HELP_FLAGS = ("--help", "-h")
+#: (argv, the first line of stderr) of `tlfm play` and `tlfm record` refusing; {tmp}: a fresh
+#: folder
+REFUSALS = [
+    (["play", "{tmp}/nosuch.bag"], "tlfm play: error: {tmp}/nosuch.bag: no such bag"),
+    (["record", "--out", "{tmp}", "--duration", "1"], "tlfm record: error: {tmp} exists already"),
+]
 
-    r = subprocess.run([sys.executable, "-c", "import sys; from tlfm_ros.nodes.example_driver "
-                        "import main; sys.argv[0] = 'example_driver'; sys.exit(main())", flag],
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.startswith("usage: example_driver") and "loop.mode" in r.stdout
-    assert r.stderr == ""
+
+@pytest.fixture(scope="module")
+def short_runs(tmp_path_factory):
+    """The short subprocesses of test_a_node_executable_prints_its_help and
+    test_play_and_record_errors_name_their_command, all started at once when the first of them
+    runs (each is ≈1-2 CPU-s of imports): key -> (Proc, its folder); keys: a help flag, or the
+    index of a REFUSALS case."""
+    import rosgraph
+
+    root = tmp_path_factory.mktemp("short_runs")
+    registry = rosgraph.Processes(root)
+    env = rosgraph.make_env()
+    runs = {}
+    for flag in HELP_FLAGS:
+        runs[flag] = (registry.start(
+            [sys.executable, "-c", "import sys; from tlfm_ros.nodes.example_driver import main; "
+             "sys.argv[0] = 'example_driver'; sys.exit(main())", flag], env), None)
+    for i, (argv, _) in enumerate(REFUSALS):
+        tmp = tmp_path_factory.mktemp(f"refusal{i}")
+        runs[i] = (registry.start([sys.executable, "-m", "tlfm_ros.cli",
+                                   *[a.format(tmp=tmp) for a in argv]], env), tmp)
+    yield runs
+    registry.stop_all()
+
+
+@pytest.mark.parametrize("flag", HELP_FLAGS)
+def test_a_node_executable_prints_its_help(flag, short_runs):
+    proc, _ = short_runs[flag]
+    assert proc.popen.wait(timeout=60) == 0, proc.stderr()
+    assert proc.stdout().startswith("usage: example_driver") and "loop.mode" in proc.stdout()
+    assert proc.stderr() == ""
 
 
 # --- item 4: a fast first run, and the speed it prints is the loop's ---------------------------
@@ -260,13 +289,12 @@ def test_the_top_level_help_is_for_users(capsys):
         assert f"    {name}" in out
 
 
-@pytest.mark.parametrize("argv, line", [
-    (["play", "{tmp}/nosuch.bag"], "tlfm play: error: {tmp}/nosuch.bag: no such bag"),
-    (["record", "--out", "{tmp}", "--duration", "1"], "tlfm record: error: {tmp} exists already"),
-])
-def test_play_and_record_errors_name_their_command(argv, line, tmp_path, ros_env, procs):
-    code, _, err, _ = tlfm(procs, ros_env, *[a.format(tmp=tmp_path) for a in argv], timeout=60)
-    assert code == 2 and err.startswith(line.format(tmp=tmp_path)), err
+@pytest.mark.parametrize("case", range(len(REFUSALS)),
+                         ids=[argv[0] for argv, _ in REFUSALS])
+def test_play_and_record_errors_name_their_command(case, short_runs, ros_env):
+    proc, tmp = short_runs[case]
+    code, err = proc.popen.wait(timeout=60), proc.stderr()
+    assert code == 2 and err.startswith(REFUSALS[case][1].format(tmp=tmp)), err
 
 
 class _Log:
