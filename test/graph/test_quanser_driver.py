@@ -158,6 +158,19 @@ def test_hostile_commands_give_only_in_range_outputs_and_lifecycle_stops_safe(
     assert names.index("watchdog_stop") < names.index("close")
 
 
+@pytest.fixture(scope="module")
+def without_quanser(tmp_path_factory):
+    """quanser_driver with no quanser module to import (its Proc), started by the test before
+    test_without_the_quanser_module_one_line_and_a_failure_code so that its start (≈2 CPU-s)
+    overlaps that test's run; it joins no graph."""
+    tmp = tmp_path_factory.mktemp("without_quanser")
+    registry = rosgraph.Processes(tmp)
+    yield registry.start(launcher.node_argv("quanser_driver", [
+        "--ros-args", "--params-file", str(rosgraph.REPO / CONFIG)]), rosgraph.make_env())
+    registry.stop_all()
+
+
+@pytest.mark.usefixtures("without_quanser")   # judged by the next test; started alongside
 def test_an_error_in_the_loop_and_a_watchdog_expiry_leave_the_board_safe(
         tmp_path, ros_env, procs, probe):
     env = env_with_double(ros_env, tmp_path, stall_at=600, stall_s=0.3, fail_at=1400)
@@ -183,9 +196,8 @@ def test_an_error_in_the_loop_and_a_watchdog_expiry_leave_the_board_safe(
     assert any(s.message.startswith("the board's watchdog expired") for s in statuses)
 
 
-def test_without_the_quanser_module_one_line_and_a_failure_code(tmp_path, ros_env, procs):
-    driver = procs.start(launcher.node_argv("quanser_driver", ["--ros-args", "--params-file",
-                                            str(rosgraph.REPO / CONFIG)]), ros_env)
+def test_without_the_quanser_module_one_line_and_a_failure_code(without_quanser, ros_env):
+    driver = without_quanser
     assert driver.popen.wait(timeout=60) != 0
     # (Fast DDS may say that it falls back from shared memory: the middleware's, not ours)
     lines = [line for line in driver.stderr().strip().splitlines() if "RTPS_TRANSPORT" not in line]
