@@ -22,7 +22,8 @@ DURATION = 1.1
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """(bag, what tlfm up said) of one short lockstep run, recorded."""
+    """(bag, what tlfm up said, the offline run's columns) of one short lockstep run,
+    recorded; the offline run is computed here while the graph runs."""
     tmp = tmp_path_factory.mktemp("quanser_graph")
     registry = rosgraph.Processes(tmp)
     proc = registry.start([sys.executable, "-m", "tlfm_ros.cli", "up", "--mode", "lockstep",
@@ -30,20 +31,20 @@ def recorded(tmp_path_factory):
                            "--duration", str(DURATION), "--record", str(tmp / "rec"),
                            "--run-dir", str(tmp / "up")], rosgraph.make_env())
     try:
+        cols = simulate(params.load("quanser", controller__name="quanser_fsf"), DURATION)
         proc.popen.wait(timeout=150)
     finally:
         registry.stop_all()
     assert proc.popen.returncode == 0, proc.stderr()[-3000:]
-    return tmp / "rec", proc.stdout() + proc.stderr()
+    return tmp / "rec", proc.stdout() + proc.stderr(), cols
 
 
 def test_lockstep_graph_runs_quanser_s_fsf_to_the_bit(recorded, ros_env):
-    rec, said = recorded
+    rec, said, cols = recorded
     reads = ", ".join(sorted((contract.JOINT_STATES, contract.REFERENCE,
                               contract.TIP_DEFLECTION)))
     assert f"modal state from nowhere (no selected law reads it); reads {reads}" in said
 
-    cols = simulate(params.load("quanser", controller__name="quanser_fsf"), DURATION)
     back = read_bag(rec)
     assert len(back["theta_1"]) == len(cols["theta_1"]) == 551
     assert not np.any(back["tau_s_1"]) and np.abs(cols["tip_meas_1"][-40:]).max() > 1e-4
@@ -57,7 +58,7 @@ def test_lockstep_graph_runs_quanser_s_fsf_to_the_bit(recorded, ros_env):
 
 
 def test_tlfm_validate_re_simulates_the_recorded_bag_to_nrmse_0(recorded, ros_env, tmp_path):
-    rec, _ = recorded
+    rec, _, _ = recorded
     assert params.load(rec / "params.yaml")["controller.name"] == "quanser_fsf"  # tlfm up's
     assert cli.main(["validate", str(rec), "--out", str(tmp_path / "val")]) == 0
     summary = json.loads((tmp_path / "val" / "validation.json").read_text())
