@@ -218,16 +218,36 @@ def test_run_signal_while_building_exits_0(ros_env, procs):
 
 
 def test_run_config_error_exit_2(ros_env, procs):
-    proc = procs.start(rosgraph.node_argv("ticker", "--ros-args", "-p", "rate:=-5.0"), ros_env)
-    assert proc.popen.wait(10) == 2
-    assert proc.stderr().strip().splitlines()[-1] == "error: rate must be positive, got -5.0"
+    bad_rate = procs.start(rosgraph.node_argv("ticker", "--ros-args", "-p", "rate:=-5.0"), ros_env)
     argv = rosgraph.node_argv("ticker", "--ros-args", "--params-file", "/nope.yaml")
-    proc = procs.start(argv, ros_env)
+    proc = procs.start(argv, ros_env)   # both at once
+    assert bad_rate.popen.wait(10) == 2
+    assert bad_rate.stderr().strip().splitlines()[-1] == "error: rate must be positive, got -5.0"
     assert proc.popen.wait(10) == 2
     assert "error: failed to initialize rcl: Couldn't parse params file" in proc.stderr()
     assert "Traceback" not in proc.stderr()
 
 
+#: launches that run to their end unattended: started together by the first test that needs
+#: them (test_probe_collects_messages, after the tests that time a signal's handling), judged
+#: by their own tests while the launcher tests below run
+UNATTENDED = {
+    "duration": ("launch", "--duration", "2", "talker", "listener"),
+    "until_exit": ("launch", "--until-exit", "brief_1", "talker", "brief", "listener"),
+    "compose": ("compose", "--ros-args", "-p", "count:=20"),
+}
+
+
+@pytest.fixture(scope="module")
+def unattended(tmp_path_factory):
+    """name -> Proc of each UNATTENDED run, each in a domain of its own."""
+    registry = rosgraph.Processes(tmp_path_factory.mktemp("unattended"))
+    yield {name: registry.start(rosgraph.node_argv(*argv), rosgraph.make_env())
+           for name, argv in UNATTENDED.items()}
+    registry.stop_all()
+
+
+@pytest.mark.usefixtures("unattended")   # started now, judged below
 def test_probe_collects_messages(ros_env, procs, probe):
     procs.start(rosgraph.node_argv("talker"), ros_env)
     assert probe.wait_for_topic(rosgraph.TOPIC)
@@ -295,25 +315,23 @@ def test_launch_reports_failed_child_and_stops_the_rest(ros_env, procs):
     assert not _left_behind(files)
 
 
-def test_launch_duration(ros_env, procs):
-    argv = rosgraph.node_argv("launch", "--duration", "2", "talker", "listener")
-    proc = procs.start(argv, ros_env)
+def test_launch_duration(unattended, ros_env):
+    proc = unattended["duration"]
     assert proc.popen.wait(20) == 0, proc.stderr()
     assert "duration 2.0 s reached" in proc.stderr()
 
 
-def test_launch_until_exit(ros_env, procs):
+def test_launch_until_exit(unattended, ros_env):
     """A child that finishes (exit 0) and is named in until_exit stops the others; rc 0."""
-    argv = rosgraph.node_argv("launch", "--until-exit", "brief_1", "talker", "brief", "listener")
-    proc = procs.start(argv, ros_env)
+    proc = unattended["until_exit"]
     assert proc.popen.wait(20) == 0, proc.stderr()
     assert "brief_1 finished: stopping the others" in proc.stderr()
     pids = [int(pid) for pid in re.findall(r"\(pid (\d+)\)", proc.stderr())]
     assert len(pids) == 3 and not any(rosgraph.pid_alive(pid) for pid in pids)
 
 
-def test_compose_runs_two_nodes_in_one_process(ros_env, procs):
-    proc = procs.start(rosgraph.node_argv("compose", "--ros-args", "-p", "count:=20"), ros_env)
+def test_compose_runs_two_nodes_in_one_process(unattended, ros_env):
+    proc = unattended["compose"]
     assert proc.popen.wait(20) == 0, proc.stderr()
     assert proc.stdout().count("ready") == 2
     assert "listener got 20" in proc.stdout()
