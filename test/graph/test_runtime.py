@@ -1,5 +1,6 @@
 """tlfm_ros.ros (runtime, qos, convert) and tlfm_ros.tools.launcher."""
 import math
+import os
 import re
 import runpy
 import signal
@@ -182,11 +183,21 @@ def test_parameters_dict_and_declare_defaults(ros_env):
 
 
 def test_events_executor_timer_rate(ros_env):
-    """spin() a 1 kHz timer until the node's done future: it really fires about 1000/s."""
+    """spin() a 1 kHz timer until the node's done future: it really fires about 1000/s.
+
+    Spun as a realtime node's loop is: under SCHED_FIFO where the machine permits it (the
+    calling thread, so the executor's threads inherit it; put back after), else the other
+    processes of a loaded machine take its turns (seen: 688/s at load 13, 876/s at load 5)."""
     context = _context(ros_env)
     node = rosgraph.Ticker(context=context)
     node.duration = 2.0
-    runtime.spin(node)
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    if rosgraph.fifo_allowed():
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    try:
+        runtime.spin(node)
+    finally:
+        os.sched_setscheduler(0, *before)
     rate = node.count / node.elapsed
     print(f"1 kHz timer on EventsExecutor: {rate:.1f} fires/s over {node.elapsed:.2f} s")
     assert 900 < rate < 1050
