@@ -1,7 +1,11 @@
 """The layout keeps its rules: no import cycles, no upward imports, the contract typed once,
-small modules. Read from the source with ast, so it needs neither ROS nor the modules to run."""
+small modules, and a process loads only the libraries it runs. The layout rules read the source
+with ast, so they need neither ROS nor the modules to run; the load rules import the modules in
+fresh interpreters."""
 import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -167,3 +171,57 @@ def test_the_package_root_holds_only_the_command_and_the_contract():
     graph, ros, nodes, bag, report, ...), so a reader finds a piece by its folder."""
     loose = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert loose == ["__init__.py", "cli.py", "contract.py"]
+
+
+# --- a process loads what it runs ----------------------------------------------------------
+# Every graph start pays each node's start-up (docs/performance.md, "start-up"): numba
+# (≈0.3 s of CPU) and scipy.optimize/scipy.linalg (≈0.4 s) only where a kernel runs or a root
+# or a Riccati equation is solved; plotting and dataframes never in a node.
+
+NEVER_IN_A_NODE = ("matplotlib", "dask", "pyarrow", "pandas")
+#: process -> (what it runs, Python; the libraries it must not have loaded afterwards)
+LEAN = {
+    # the mixer converts torques to volts: the motor model only
+    "mixer": ("import numpy as np\nimport tlfm_ros.nodes.mixer\n"
+              "from tlfm_ros.core import params\nfrom tlfm_ros.model.sensors import Amplifier\n"
+              "Amplifier(params.load()).mix(np.ones(2), np.ones(2), np.zeros(2))",
+              ("numba", "scipy", *NEVER_IN_A_NODE)),
+    # the reference node steps the generator in Python
+    "reference": ("import tlfm_ros.nodes.reference\nfrom tlfm_ros.core import params, reference\n"
+                  "reference.for_loop(params.load()).step()",
+                  ("numba", "scipy", *NEVER_IN_A_NODE)),
+    # the recorder writes a bag: not the reader, not the model
+    "recorder": ("import tlfm_ros.nodes.recorder\nfrom tlfm_ros import bag\nbag.BagWriter",
+                 ("numba", "scipy", "rosbags.highlevel", *NEVER_IN_A_NODE)),
+    # the loop nodes that run kernels: numba and the modes' root finder, nothing for plots
+    "kernels": ("\n".join(f"import tlfm_ros.nodes.{n}" for n in
+                          ("plant", "fast_controller", "slow_controller", "player", "viz")),
+                NEVER_IN_A_NODE),
+    # `tlfm` itself, before a subcommand is imported
+    "cli": ("import tlfm_ros.cli", ("numba", "scipy", "rclpy", *NEVER_IN_A_NODE)),
+}
+
+
+def start_probe(code: str, names) -> subprocess.Popen:
+    """A fresh interpreter (the test's own imports would hide what a process loads) that runs
+    ``code``, then prints which of ``names`` (modules, dotted or not) are in sys.modules."""
+    probe = f"{code}\nimport sys\nprint(' '.join(n for n in {tuple(names)!r} if n in sys.modules))"
+    return subprocess.Popen([sys.executable, "-c", probe], cwd=ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def loaded(proc: subprocess.Popen, what: str) -> list[str]:
+    """The names a :func:`start_probe` printed (it must have run to the end)."""
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, f"{what}: {err}"
+    return out.split()
+
+
+def test_each_process_loads_only_the_libraries_it_runs():
+    probes = {name: start_probe(code, banned) for name, (code, banned) in LEAN.items()}
+    found = {name: names for name, proc in probes.items() if (names := loaded(proc, name))}
+    assert not found, f"loaded where nothing runs them: {found}"
+
+
+def test_the_load_probe_sees_a_library_that_is_loaded():
+    assert "numba" in loaded(start_probe("import tlfm_ros.model.kernels", ("numba",)), "kernels")

@@ -11,7 +11,6 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 from numba.extending import overload
-from scipy.linalg import solve_continuous_are
 
 from tlfm_ros.control.perturbation import SingularPerturbation, slow_terms
 
@@ -41,6 +40,8 @@ def backstepping_torque(eta, eta_dot, M, stiffness, epsilon, A1, A2, cancel, cro
 def lqr_gain(sp: SingularPerturbation, theta2: float, q_deflection: float, q_rate: float,
              r_torque) -> np.ndarray:
     """LQR gain (2, 2m) of the damped real-time boundary layer at θ2 (scipy Riccati)."""
+    from scipy.linalg import solve_continuous_are   # ≈0.3 s to import: only for this law
+
     A, B = sp.boundary_layer(theta2)
     m = len(sp.K)
     Q = np.diag(np.concatenate([np.full(m, q_deflection), np.full(m, q_rate)]))

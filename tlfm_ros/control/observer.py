@@ -33,7 +33,6 @@ measured θ2, as tlfm_ros/control/fast.py schedules the LQR.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
 
 from tlfm_ros.model import kernels
 from tlfm_ros.model.dynamics import TLFM
@@ -62,6 +61,8 @@ def linearised(arm: TLFM, motor: Motor, theta2: float):
 
 def discretise(A, B, dt):
     """(Φ, Γ) = (e^{A dt}, ∫₀^dt e^{As} ds B): exact for an input held over the period."""
+    from scipy.linalg import expm   # scipy.linalg: ≈0.3 s to import, only with the observer
+
     n, m = B.shape
     E = expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
     return E[:n, :n], E[:n, n:]
@@ -129,6 +130,8 @@ class ModalObserver:
 
     def design(self, theta2: float):
         """(L, P): the steady-state Kalman gain (2N, 4) and prior covariance at θ2."""
+        from scipy.linalg import solve_discrete_are   # only with the observer (as expm)
+
         Phi, _, Gw = self.discrete_model(theta2)
         Q = Gw @ self.W @ Gw.T
         # Scale to comparable magnitudes for the Riccati solver (positions ~ C, rates ~ 1/dt).

@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from tlfm_ros.core import params as P
 from tlfm_ros.control.law import Law, LawInput, Param
@@ -55,6 +54,9 @@ def stage_model(J1, J2, Ks, B1, B2, Ktg):
 
 def lqr_gain(A, B, q, r) -> np.ndarray:
     """K (4,) of u = −K x minimising ∫ xᵀ diag(q) x + r u² dt."""
+    # scipy.linalg here, not at the top: the law registry imports this module in every process
+    from scipy.linalg import solve_continuous_are
+
     R = np.atleast_2d(float(r))
     P = solve_continuous_are(A, B, np.diag(q), R)
     return np.linalg.solve(R, B.T @ P).ravel()

@@ -363,10 +363,15 @@ def _read(path: Path) -> dict[str, Any]:
         text = path.read_text()
     except OSError as err:
         raise ConfigError(f"{path}: cannot read ({err.strerror})") from None
+    # libyaml's parser where PyYAML has one (≈6× faster; the same constructor, so the same
+    # values); on an error, PyYAML's own parser gives its verdict and message (the line's text)
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({' '.join(str(err).split())})") from None
+        doc = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except yaml.YAMLError:
+        try:
+            doc = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{path}: not valid YAML ({' '.join(str(err).split())})") from None
     return flatten(copy.deepcopy(ros_parameters(doc, str(path))))
 
 

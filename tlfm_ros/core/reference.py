@@ -12,7 +12,6 @@ and the offline simulator see the same reference. Whether a coefficient set is c
 import math
 
 import numpy as np
-from numba import njit
 
 __all__ = ["PRESETS", "genesio_tesi", "GenesioTesi", "from_params", "for_loop"]
 
@@ -266,4 +265,13 @@ def from_params(section, dt):
     )
 
 
-rk4_step_compiled = njit(cache=True)(_rk4_step)
+
+def __getattr__(name):
+    """``rk4_step_compiled``: :func:`_rk4_step` compiled by numba (for the compiled loops),
+    made on first use, so the reference node, which steps in Python, never imports numba."""
+    if name == "rk4_step_compiled":
+        from numba import njit
+
+        kernel = globals()[name] = njit(cache=True)(_rk4_step)
+        return kernel
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

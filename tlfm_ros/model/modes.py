@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 _QUAD_POINTS = 400
 
@@ -105,6 +104,8 @@ class ClampedMassModes:
 
 
 def _roots(length, rho, tip_mass, tip_inertia, n_modes, grid=2000):
+    from scipy.optimize import brentq   # here, not at the top: ≈0.3 s to import, needed only here
+
     f = lambda bl: frequency_determinant(bl, length, rho, tip_mass, tip_inertia)  # noqa: E731
     hi = 4.0
     while hi < 1e4:

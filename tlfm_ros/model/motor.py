@@ -8,19 +8,21 @@ load (N m), V the armature voltage (V) and θ̇ the joint rate (rad/s). Written 
 and its current loop cancels the back-EMF, so τ = Ktg·i with Ktg = ηg ηm Kt Kg (N m/A at the
 load; Quanser lumps ηg ηm as 0.75): gain = Ktg, emf = 0, and the command limit is
 ``amplifier.current_limit``. Every function below is the same in both modes.
+
+numba is imported on first use of a kernel (:func:`voltage_command`, :func:`applied_voltage`,
+compiled when first named: module ``__getattr__``), not with the module: the mixer, which only
+converts torques (:meth:`Motor.command`, numpy, the same IEEE operations), never loads it.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from tlfm_ros.core.params import Params
 
 
-@njit(cache=True)
-def voltage_command(torque, theta_dot, gain, emf, limit):
+def _voltage_command(torque, theta_dot, gain, emf, limit):
     """(V, clipped): the voltage for a torque demand at the joint rate, clipped to ±limit.
 
     V = (τ + emf θ̇) / gain per joint; a non-finite demand (a diverged controller) gives 0 V;
@@ -38,8 +40,7 @@ def voltage_command(torque, theta_dot, gain, emf, limit):
     return v, clipped
 
 
-@njit(cache=True)
-def applied_voltage(voltage, theta_dot, gain, emf, rail, torque_limit):
+def _applied_voltage(voltage, theta_dot, gain, emf, rail, torque_limit):
     """(V, limited): what the amplifier puts across each armature for a command (V) at the
     joint's true rate (rad/s), whatever the command: within ±rail (V), and with the load
     torque τ = gain V − emf θ̇ within ±torque_limit (N m; inf in voltage mode); a non-finite
@@ -63,6 +64,19 @@ def applied_voltage(voltage, theta_dot, gain, emf, rail, torque_limit):
             limited[j] = 1.0
         v[j] = clipped
     return v, limited
+
+
+#: the numba kernels: public name -> the Python function numba compiles (cached in the venv)
+_KERNELS = {"voltage_command": _voltage_command, "applied_voltage": _applied_voltage}
+
+
+def __getattr__(name):
+    if name in _KERNELS:
+        from numba import njit
+
+        kernel = globals()[name] = njit(cache=True)(_KERNELS[name])
+        return kernel
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def torque_per_ampere(p: Params) -> np.ndarray:
@@ -112,10 +126,13 @@ class Motor:
         return np.clip(np.where(bad, 0.0, v), -self.voltage_limit, self.voltage_limit), clipped
 
     def command(self, torque, theta_dot):
-        """Voltage for a torque demand at the present rate, clipped (:func:`voltage_command`).
+        """Voltage for a torque demand at the present rate, clipped: :func:`voltage_command`
+        in numpy (the same operations per joint, so the same bits, without loading numba).
 
         Returns (voltage (V), clipped (bool per joint)).
         """
-        v, clipped = voltage_command(np.asarray(torque, float), np.asarray(theta_dot, float),
-                                     self.gain, self.emf, self.voltage_limit)
-        return v, clipped > 0.0
+        v = (np.asarray(torque, float) + self.emf * np.asarray(theta_dot, float)) / self.gain
+        bad = ~np.isfinite(v)
+        v[bad] = 0.0
+        clipped = bad | (np.abs(v) > self.voltage_limit)
+        return np.minimum(np.maximum(v, -self.voltage_limit), self.voltage_limit), clipped
