@@ -27,7 +27,11 @@ from tlfm_ros.ros import qos  # noqa: E402
 
 pytestmark = pytest.mark.graph
 DURATION = 6.0     # s of closed loop each
-OFFSETS = {"rig_a": [0.0, 0.0], "rig_b": [0.3, -0.3]}   # rad: the two references differ
+#: rad: the two references differ by these offsets and by the phase between the two reference
+#: nodes' starts, so their gap over a 2 s window varies (0.13 rad rms on a joint seen with a
+#: 0.3 rad offset); CROSS is the least gap that still makes "tracks its own" mean something
+OFFSETS = {"rig_a": [0.0, 0.0], "rig_b": [0.5, -0.5]}
+OWN, CROSS = 0.03, 0.1   # rad rms: tracking its own reference / the other's reference
 SUMMARY = re.compile(r"tlfm up: realtime; (\d+) steps at ([\d.]+) Hz; fresh ([\d.]+) %")
 
 
@@ -89,5 +93,5 @@ def test_two_graphs_side_by_side_without_crosstalk(tmp_path, ros_env, procs, pro
         assert hz > 0.7 * rate and steps >= 0.98 * DURATION * rate
         # the rate is the plant's own count (above); the best-effort probe only needs enough
         # of the states to judge the tracking
-        assert own.max() < 0.03 and cross.min() > 0.2 and n > 0.1 * rate
+        assert own.max() < OWN and cross.min() > CROSS and n > 0.1 * rate, report[-1]
     print("\ntwo graphs in one domain: " + "; ".join(report))

@@ -59,12 +59,13 @@ class StartGate:
             self.ready_at = now
         return now - self.ready_at >= self.settle_s
 
-    def missing(self, subscribers, publishers) -> list[str]:
-        """What is still not seen, as 'topic (have/want)' (for a log line)."""
-        out = [f"{t} ({subscribers(t)}/{n} subscribers)" for t, n in self.listeners.items()
-               if subscribers(t) < n]
-        return out + [f"{t} ({publishers(t)}/{n} publishers)" for t, n in self.announcers.items()
-                      if publishers(t) < n]
+    def missing(self, subscribers, publishers, name=str) -> list[str]:
+        """What is still not seen, as 'topic (have/want)' (for a log line); ``name`` gives a
+        contract topic's name as the node sees it (in its namespace)."""
+        out = [f"{name(t)} ({subscribers(t)}/{n} subscribers)"
+               for t, n in self.listeners.items() if subscribers(t) < n]
+        return out + [f"{name(t)} ({publishers(t)}/{n} publishers)"
+                      for t, n in self.announcers.items() if publishers(t) < n]
 
 
 class Resender:

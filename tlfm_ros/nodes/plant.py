@@ -208,7 +208,8 @@ class PlantNode(ManagedNode):
         subscribers, publishers = self.count_in_graph, lambda t: self.count_in_graph(t, True)
         if self.gate.open(now, subscribers, publishers):
             return True
-        missing = self.gate.missing(subscribers, publishers)
+        missing = self.gate.missing(subscribers, publishers,
+                                    lambda t: self.resolve_topic_name(c.relative(t)))
         if missing:
             self.get_logger().info("step 0 waits for " + ", ".join(missing),
                                    throttle_duration_sec=5.0)

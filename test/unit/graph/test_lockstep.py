@@ -28,6 +28,9 @@ def test_gate_waits_for_every_listener_then_settles():
     have[contract.JOINT_STATES] = 1
     assert not gate.open(10.0, counter(have), counter({}))
     assert gate.missing(counter(have), counter({})) == [f"{contract.JOINT_STATES} (1/2 subscribers)"]
+    in_rig2 = lambda t: contract.in_namespace(t, "/rig2")   # noqa: E731  (a namespaced plant)
+    assert gate.missing(counter(have), counter({}), in_rig2) == [
+        "/rig2/joint_states (1/2 subscribers)"]
     have[contract.JOINT_STATES] = 2
     assert not gate.open(11.0, counter(have), counter({}))    # all seen: settling starts
     assert not gate.open(11.4, counter(have), counter({}))
