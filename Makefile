@@ -30,9 +30,9 @@ demo: $(STAMP)
 	$(ISOLATE) $(VENV)/bin/tlfm demo --out runs/demo
 
 # test: the suite without the slow_e2e combinations (test/README.md); test-all: everything.
-# Two workers: the graph tests one at a time on one (test/conftest.py groups them), the unit
-# tests on the other. No reruns: pytest-rerunfailures (a dependency of colcon) is switched off.
-PYTEST := $(PY) -m pytest -q -p no:rerunfailures -n 2 --dist loadgroup
+# One test at a time: realtime graph tests beside other work on 2 cores miss their deadlines.
+# No reruns: pytest-rerunfailures (a dependency of colcon) is switched off.
+PYTEST := $(PY) -m pytest -q -p no:rerunfailures
 test: $(STAMP)
 	$(ISOLATE) $(PYTEST) -m "not slow_e2e" || { rc=$$?; [ $$rc -ne 5 ] || \
 	  echo "make test: pytest collected no tests (exit 5)" >&2; exit $$rc; }

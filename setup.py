@@ -33,10 +33,7 @@ setup(
             "ros-rcl-interfaces", "ros-rmw-fastrtps-cpp",
             "ros-visualization-msgs", "ros-geometry-msgs",   # the viz node's RViz markers
         ],
-        "dev": ["pytest",
-                # make test runs the unit tests on the second core beside the graph tests
-                "pytest-xdist",
-                "mcap", "mcap-ros2-support", "colcon-common-extensions",
+        "dev": ["pytest", "mcap", "mcap-ros2-support", "colcon-common-extensions",
                 # test_statespace.py checks the state-space law against python-control's simulation
                 "control",
                 # test_plugin_acceptance.py builds the example plugin offline (no build isolation)

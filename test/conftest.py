@@ -1,27 +1,16 @@
 """Shared fixtures for graph tests (see rosgraph.py): isolated ROS env, processes, probe."""
-from pathlib import Path
-
 import pytest
 
 import rosgraph
 
 
-GRAPH_DIR = Path(__file__).resolve().parent / "graph"
-
-
 def pytest_collection_modifyitems(config, items):
     """Tests using ros_env are graph tests; skip graph tests when ROS is not importable. A
     graph test that fails is not run again: one that is timing-sensitive judges by the
-    loop's own counts (/diagnostics, the nodes' counters) and waits on conditions.
-
-    Under pytest-xdist (`make test`: -n 2 --dist loadgroup) every test of test/graph/ and
-    every graph test is in one group, so they run one after another on one worker (one graph
-    at a time, module fixtures shared) while the other worker runs the unit tests."""
+    loop's own counts (/diagnostics, the nodes' counters) and waits on conditions."""
     for item in items:
         if "ros_env" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.graph)
-        if item.get_closest_marker("graph") or GRAPH_DIR in Path(item.fspath).parents:
-            item.add_marker(pytest.mark.xdist_group("graph"))
         if rosgraph.ROS_IMPORT_ERROR and item.get_closest_marker("graph"):
             reason = f"ROS 2 not importable: {rosgraph.ROS_IMPORT_ERROR}"
             item.add_marker(pytest.mark.skip(reason=reason))
