@@ -31,8 +31,7 @@ demo: $(STAMP)
 
 # test: the suite without the slow_e2e combinations (test/README.md); test-all: everything.
 # One test at a time: realtime graph tests beside other work on 2 cores miss their deadlines.
-# No reruns: pytest-rerunfailures (a dependency of colcon) is switched off.
-PYTEST := $(PY) -m pytest -q -p no:rerunfailures
+PYTEST := $(PY) -m pytest -q
 test: $(STAMP)
 	$(ISOLATE) $(PYTEST) -m "not slow_e2e" || { rc=$$?; [ $$rc -ne 5 ] || \
 	  echo "make test: pytest collected no tests (exit 5)" >&2; exit $$rc; }

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from tlfm_ros.core import lazy
+
 __all__ = ["PRESETS", "genesio_tesi", "GenesioTesi", "from_params", "for_loop"]
 
 PRESETS = {
@@ -265,13 +267,6 @@ def from_params(section, dt):
     )
 
 
-
-def __getattr__(name):
-    """``rk4_step_compiled``: :func:`_rk4_step` compiled by numba (for the compiled loops),
-    made on first use, so the reference node, which steps in Python, never imports numba."""
-    if name == "rk4_step_compiled":
-        from numba import njit
-
-        kernel = globals()[name] = njit(cache=True)(_rk4_step)
-        return kernel
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: ``rk4_step_compiled``: :func:`_rk4_step` compiled by numba (for the compiled loops), made on
+#: first use, so the reference node, which steps in Python, never imports numba
+__getattr__ = lazy.compiled(__name__, {"rk4_step_compiled": _rk4_step})

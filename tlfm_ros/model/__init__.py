@@ -6,15 +6,8 @@ numba with the package.
 """
 __all__ = ["TLFM", "ClampedMassModes", "clamped_mass_modes", "Motor"]
 
-_HOME = {"TLFM": "dynamics", "ClampedMassModes": "modes", "clamped_mass_modes": "modes",
-         "Motor": "motor"}
+from tlfm_ros.core import lazy
 
-
-def __getattr__(name):
-    if name in _HOME:
-        import importlib
-
-        value = getattr(importlib.import_module(f"{__name__}.{_HOME[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy.from_submodules(__name__, {
+    "TLFM": "dynamics", "ClampedMassModes": "modes", "clamped_mass_modes": "modes",
+    "Motor": "motor"})

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tlfm_ros.core import lazy
 from tlfm_ros.core.params import Params
 
 
@@ -66,17 +67,9 @@ def _applied_voltage(voltage, theta_dot, gain, emf, rail, torque_limit):
     return v, limited
 
 
-#: the numba kernels: public name -> the Python function numba compiles (cached in the venv)
-_KERNELS = {"voltage_command": _voltage_command, "applied_voltage": _applied_voltage}
-
-
-def __getattr__(name):
-    if name in _KERNELS:
-        from numba import njit
-
-        kernel = globals()[name] = njit(cache=True)(_KERNELS[name])
-        return kernel
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: the numba kernels, compiled on first use: public name -> the Python function
+__getattr__ = lazy.compiled(__name__, {"voltage_command": _voltage_command,
+                                       "applied_voltage": _applied_voltage})
 
 
 def torque_per_ampere(p: Params) -> np.ndarray:
@@ -126,13 +119,10 @@ class Motor:
         return np.clip(np.where(bad, 0.0, v), -self.voltage_limit, self.voltage_limit), clipped
 
     def command(self, torque, theta_dot):
-        """Voltage for a torque demand at the present rate, clipped: :func:`voltage_command`
-        in numpy (the same operations per joint, so the same bits, without loading numba).
+        """Voltage for a torque demand at the present rate, clipped: :func:`voltage_command`'s
+        operations in numpy (:meth:`voltage` then :meth:`saturate`: the same bits, without
+        loading numba).
 
         Returns (voltage (V), clipped (bool per joint)).
         """
-        v = (np.asarray(torque, float) + self.emf * np.asarray(theta_dot, float)) / self.gain
-        bad = ~np.isfinite(v)
-        v[bad] = 0.0
-        clipped = bad | (np.abs(v) > self.voltage_limit)
-        return np.minimum(np.maximum(v, -self.voltage_limit), self.voltage_limit), clipped
+        return self.saturate(self.voltage(torque, theta_dot))

@@ -101,9 +101,8 @@ def node_args(name: str, args, mode: str, others) -> list[str]:
         # step 0 (lockstep) or the clock (realtime) waits until every other node listens: a
         # realtime duration is then the loop's, not the graph's start-up (a plant whose clock
         # started while a controller was still building ran a 2 s run with no command at all)
-        wait = [n for n in others if n in (*contract.LOOP_NODES, contract.RECORDER)]
-        if wait:
-            out += ["-p", f"wait_for:={','.join(wait)}"]
+        if others:
+            out += ["-p", f"wait_for:={','.join(others)}"]
     if args.rt_priority:
         out += ["-p", f"rt_priority:={args.rt_priority}",
                 "-p", f"lock_memory:={str(args.lock_memory).lower()}"]
