@@ -6,6 +6,7 @@ to drive the launcher (child i of NODE is named NODE_i).
 """
 import argparse
 import ast
+import faulthandler
 import os
 import random
 import signal
@@ -366,6 +367,17 @@ class Listener(Node):
             self.done.set_result(None)
 
 
+class HangsInTeardown(Talker):
+    """A Talker whose destroy_node never returns, as rclpy's or Fast DDS's teardown rarely
+    does; its bag-like ``close`` says when it runs."""
+
+    def close(self):
+        print("closed", flush=True)
+
+    def destroy_node(self):
+        time.sleep(120)
+
+
 def brief():
     """A Ticker that completes `done` (so its process exits 0) after 1 s."""
     node = Ticker()
@@ -374,7 +386,9 @@ def brief():
 
 
 def stubborn():
-    """A participant that ignores SIGINT and SIGTERM: only SIGKILL ends it."""
+    """A participant that ignores SIGINT and SIGTERM: only SIGKILL ends it. Like a tlfm node,
+    it prints its threads' stacks on SIGUSR1 (the launcher asks so before killing)."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init()
     node = Talker()
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -414,7 +428,8 @@ def main():
         return launcher.compose([Talker, Listener])
     if name in ("stubborn", "crash"):
         return globals()[name]()
-    factories = {"ticker": Ticker, "brief": brief, "talker": Talker, "listener": Listener}
+    factories = {"ticker": Ticker, "brief": brief, "talker": Talker, "listener": Listener,
+                 "hangs_in_teardown": HangsInTeardown}
     return runtime.run(factories[name])
 
 

@@ -309,9 +309,31 @@ def test_launch_kills_stubborn_child_and_removes_its_shm(ros_env, procs):
     files = _shm_of(pids)
     proc.send(signal.SIGINT)
     assert proc.popen.wait(10) == 1
-    assert re.search(rf"failed: stubborn_0 \(pid {pids[0]}\) killed", proc.stderr())
+    err = proc.stderr()
+    assert re.search(rf"failed: stubborn_0 \(pid {pids[0]}\) killed", err)
+    # before the kill, where it hung: its stack (faulthandler on SIGUSR1)
+    assert f"stubborn_0 (pid {pids[0]}) still running: its threads' stacks follow" in err
+    assert re.search(r'File ".*rosgraph.py", line \d+ in stubborn', err), err[-2000:]
     assert not any(rosgraph.pid_alive(pid) for pid in pids)
     assert not _left_behind(files)
+
+
+def test_a_node_hung_in_teardown_closes_then_ends_itself_with_its_stack(ros_env, procs):
+    """rclpy or Fast DDS rarely never returns from destroying a node (one CI run: a mixer
+    killed by `tlfm up`). The node's watchdog then prints where it stands and exits 0 after
+    its own close ran, inside the launcher's timeout."""
+    proc = procs.start(rosgraph.node_argv("launch", "hangs_in_teardown"), ros_env)
+    pids = _children(proc, 1)
+    started = time.monotonic()
+    proc.send(signal.SIGINT)
+    assert proc.popen.wait(15) == 0, proc.stderr()
+    took = time.monotonic() - started
+    err = proc.stderr()
+    assert "warning: shutdown did not finish in 3 s; exiting; threads:" in err
+    assert re.search(r'File ".*rosgraph.py", line \d+ in destroy_node', err), err[-2000:]
+    assert "closed" in proc.stdout()
+    assert "killed" not in err and not rosgraph.pid_alive(pids[0])
+    assert 3.0 <= took < launcher.STOP_TIMEOUT_S, took
 
 
 def test_launch_reports_failed_child_and_stops_the_rest(ros_env, procs):

@@ -9,6 +9,8 @@ spin at the next slice, every node sends its last /diagnostics (the run's final 
 then the nodes are destroyed and rclpy shut down, in that order. A signal while the nodes
 are still being built shuts the context down at once, so building stops.
 """
+import contextlib
+import faulthandler
 import os
 import signal
 import sys
@@ -28,7 +30,7 @@ from tlfm_ros.graph import scheduling
 
 SPIN_SLICE_S = 0.2
 FINAL_REPORT_LINGER_S = 0.2   # s for the last /diagnostics to leave before the nodes go
-SHUTDOWN_GRACE_S = 3.0  # under the launcher's 5 s before it escalates to SIGKILL
+SHUTDOWN_GRACE_S = 3.0  # per watched teardown step; the launcher waits 8 s before SIGKILL
 # Parameters rclpy gives every node; parameters_dict() leaves them out.
 ROS_PARAMETERS = ("use_sim_time", "start_type_description_service")
 _ARRAY_TYPES = (
@@ -84,16 +86,40 @@ def spin(node_or_nodes, executor=None):
         if context.ok():
             raise
     finally:
-        guard = threading.Timer(SHUTDOWN_GRACE_S, _exit_hung, args=(nodes,))
-        guard.daemon = True
-        guard.start()
+        _teardown(nodes, executor, context)
+
+
+def _teardown(nodes, executor, context):
+    """Final reports, executor, each node's own close (a bag), then the nodes and rclpy.
+
+    The steps that are rclpy's and Fast DDS's (the executor's shutdown, destroying the nodes'
+    entities, the context) rarely block forever; a watchdog covers each of them
+    (:func:`_exit_hung`). A node's ``close`` (the recorder writing its bag's last chunk and
+    index) runs between them, unwatched, so it is never cut short."""
+    with _watchdog(nodes):
         if any([_final_report(node) for node in nodes]):
             time.sleep(FINAL_REPORT_LINGER_S)
         executor.shutdown()
-        guard.cancel()
+    for node in nodes:
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+    with _watchdog(nodes):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+@contextlib.contextmanager
+def _watchdog(nodes):
+    """End the process through :func:`_exit_hung` if the block takes over SHUTDOWN_GRACE_S."""
+    guard = threading.Timer(SHUTDOWN_GRACE_S, _exit_hung, args=(nodes,))
+    guard.daemon = True
+    guard.start()
+    try:
+        yield
+    finally:
+        guard.cancel()
 
 
 def _final_report(node) -> bool:
@@ -120,10 +146,12 @@ def _schedule(nodes):
 
 
 def _exit_hung(nodes):
-    """Rarely the executor does not come back from shutdown: close what must be closed (a
-    recorder's bag) and end the process, rather than leave it for the launcher to kill."""
-    print(f"warning: shutdown did not finish in {SHUTDOWN_GRACE_S:g} s; exiting", file=sys.stderr,
-          flush=True)
+    """rclpy or Fast DDS did not come back from a teardown step: say where every thread
+    stands (stderr, for the bug report), close what must be closed (a recorder's bag; a
+    no-op once closed) and end the process, rather than leave it for the launcher to kill."""
+    print(f"warning: shutdown did not finish in {SHUTDOWN_GRACE_S:g} s; exiting; threads:",
+          file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
     for node in nodes:
         close = getattr(node, "close", None)
         if callable(close):
@@ -160,6 +188,7 @@ def run(node_factory, args=None, label: str = ""):
         print(usage(factories[0]))
         return 0
     install_signal_handlers()
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the launcher's "where do you hang?"
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (_rclpy.RCLError, _rclpy.UnknownROSArgsError) as err:  # bad --ros-args

@@ -23,6 +23,12 @@ SNAPSHOT_EVERY = 10  # polls between looks at the children's shared-memory files
 SHM_DIR = "/dev/shm"
 SHM_PREFIXES = ("fastdds_", "fastrtps_")
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# Before SIGKILL, SIGUSR1: a tlfm node prints every thread's Python stack on it (runtime.run
+# registers faulthandler), so a hang is reported with where it stood.
+DUMP_SIGNAL = signal.SIGUSR1
+DUMP_WAIT_S = 0.3
+# A node's own teardown watchdogs end it within 2 x runtime.SHUTDOWN_GRACE_S plus its bag's close.
+STOP_TIMEOUT_S = 8.0
 
 
 def _log(message):
@@ -78,7 +84,7 @@ class Child:
         self.shm |= shm_files_of(self.pid)
 
 
-def launch(executables, env=None, duration_s=None, stop_on_failure=True, timeout_s=5.0,
+def launch(executables, env=None, duration_s=None, stop_on_failure=True, timeout_s=STOP_TIMEOUT_S,
            until_exit=()):
     """Run [(name, argv), ...] as separate processes; returns 0 if all ended cleanly, else 1.
 
@@ -155,7 +161,8 @@ def _supervise(children, requested, duration_s, stop_on_failure, until_exit):
 
 
 def _stop(children, timeout_s, requested):
-    """SIGINT every running child, SIGKILL those still running after timeout_s, reap all."""
+    """SIGINT every running child; after timeout_s, SIGUSR1 (stack dump) then SIGKILL those
+    still running; reap all."""
     running = [c for c in children if c.running()]
     for child in running:
         child.snapshot_shm()
@@ -167,10 +174,18 @@ def _stop(children, timeout_s, requested):
             _log("second signal: killing")
             break
         time.sleep(POLL_S)
-    for child in running:
-        if child.running():
-            child.killed = True
-            child.send(signal.SIGKILL)
+    hung = [c for c in running if c.running()]
+    for child in hung:
+        _log(f"{child.name} (pid {child.pid}) still running: its threads' stacks follow")
+        try:
+            os.kill(child.pid, DUMP_SIGNAL)
+        except ProcessLookupError:
+            pass
+    if hung:
+        time.sleep(DUMP_WAIT_S)
+    for child in hung:
+        child.killed = True
+        child.send(signal.SIGKILL)
     for child in children:
         child.proc.wait()
         child.send(signal.SIGKILL)  # whatever it left in its group
