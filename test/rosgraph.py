@@ -378,6 +378,18 @@ class HangsInTeardown(Talker):
         time.sleep(120)
 
 
+class StuckInCallback(HangsInTeardown):
+    """A Talker whose callback, once it has published a while, never returns (a main thread
+    stuck in a callback, or in rclpy's C++ with the GIL released): Python's handler of a
+    signal then never gets the spin to its end."""
+
+    def tick(self):
+        super().tick()
+        if self.k == 20:
+            print("stuck", flush=True)
+            time.sleep(120)   # a signal interrupts it, its handler runs, the sleep goes on
+
+
 def brief():
     """A Ticker that completes `done` (so its process exits 0) after 1 s."""
     node = Ticker()
@@ -429,7 +441,7 @@ def main():
     if name in ("stubborn", "crash"):
         return globals()[name]()
     factories = {"ticker": Ticker, "brief": brief, "talker": Talker, "listener": Listener,
-                 "hangs_in_teardown": HangsInTeardown}
+                 "hangs_in_teardown": HangsInTeardown, "stuck_in_callback": StuckInCallback}
     return runtime.run(factories[name])
 
 

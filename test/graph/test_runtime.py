@@ -336,6 +336,29 @@ def test_a_node_hung_in_teardown_closes_then_ends_itself_with_its_stack(ros_env,
     assert 3.0 <= took < launcher.STOP_TIMEOUT_S, took
 
 
+def test_a_node_stuck_in_a_callback_ends_itself_after_a_signal_with_its_stack(ros_env, procs):
+    """Python runs a signal's handler in the main thread only: one stuck in a callback (or in
+    rclpy's C++) never ends its spin. The signal's byte on the wakeup pipe reaches the stop
+    watchdog's thread, which gives the spin SPIN_SLICE_S + SHUTDOWN_GRACE_S, then prints every
+    thread's stack, closes the node (its bag) and exits 0 inside the launcher's timeout."""
+    from tlfm_ros.ros import runtime
+
+    proc = procs.start(rosgraph.node_argv("launch", "stuck_in_callback"), ros_env)
+    pids = _children(proc, 1)
+    assert proc.wait_for_output("stuck", timeout=30), proc.stderr()
+    started = time.monotonic()
+    proc.send(signal.SIGINT)
+    assert proc.popen.wait(15) == 0, proc.stderr()
+    took = time.monotonic() - started
+    err = proc.stderr()
+    assert "warning: the spin did not end after a signal; exiting; threads:" in err, err[-2000:]
+    assert re.search(r'File ".*rosgraph.py", line \d+ in tick', err), err[-2000:]
+    assert "closed" in proc.stdout()
+    assert "killed" not in err and not rosgraph.pid_alive(pids[0])
+    allowance = runtime.SPIN_SLICE_S + runtime.SHUTDOWN_GRACE_S
+    assert allowance <= took < launcher.STOP_TIMEOUT_S, took
+
+
 def test_launch_reports_failed_child_and_stops_the_rest(ros_env, procs):
     proc = procs.start(rosgraph.node_argv("launch", "talker", "crash", "listener"), ros_env)
     pids = _children(proc, 3)

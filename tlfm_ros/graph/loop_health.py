@@ -135,6 +135,7 @@ class NodeLoad:
         self.callbacks = 0
         self.steps = 0
         self.own_cpu = 0.0   # s, thread CPU time inside this node's callbacks
+        self._first_step = self._last_step = None   # monotonic s
         self._mark = (time.monotonic(), time.process_time(), 0, 0, 0.0)
 
     def callback(self) -> None:
@@ -150,10 +151,15 @@ class NodeLoad:
             self.own_cpu += time.thread_time() - t0
 
     def step(self) -> None:
+        self._last_step = time.monotonic()
+        if self._first_step is None:
+            self._first_step = self._last_step
         self.steps += 1
 
     def snapshot(self) -> dict:
-        """Rates and CPU since the last snapshot."""
+        """Rates and CPU since the last snapshot; the run's steps and their mean rate (first to
+        newest step: the same whenever asked once the steps stop, e.g. in a final report just
+        after a periodic one, whose own window holds no step)."""
         now, cpu, own = time.monotonic(), time.process_time(), self.own_cpu
         t0, cpu0, callbacks0, steps0, own0 = self._mark
         self._mark = (now, cpu, self.callbacks, self.steps, own)
@@ -164,4 +170,8 @@ class NodeLoad:
                "callback_cpu_load": (own - own0) / span}
         if steps:
             out["cpu_per_step_us"] = (cpu - cpu0) / steps * 1e6
+        out["run_steps"] = self.steps
+        if self.steps > 1:
+            out["run_steps_per_s"] = (self.steps - 1) / max(self._last_step - self._first_step,
+                                                            1e-9)
         return out

@@ -145,10 +145,10 @@ def summary_line(mode: str, latest: dict[str, dict], composed: bool = False) -> 
     if "run_latency_p50_ms" in plant:
         parts.append(f"command latency p50 {plant['run_latency_p50_ms']:.2f} / p99 "
                      f"{plant['run_latency_p99_ms']:.2f} / max {plant['run_latency_max_ms']:.1f} ms")
-    if not plant and latest:
+    if not plant and latest:   # the run's mean: the final report's own window may hold no step
         mixer = latest.get("mixer: loop", {})
         parts.append(f"no plant (a driver in its place?): mixer answering "
-                     f"{mixer.get('steps_per_s', 0):.0f} states/s")
+                     f"{mixer.get('run_steps_per_s', 0):.0f} states/s")
     # loop steps per second: the plant's, else the mixer's commands (a driver in the plant's place)
     rate = plant.get("rate_hz") or latest.get("mixer: loop", {}).get("steps_per_s")
     key = "callback_cpu_load" if composed else "cpu_load"

@@ -40,6 +40,7 @@ _ARRAY_TYPES = (
 
 _signalled = threading.Event()
 _building = threading.Event()
+_spinning = []   # the nodes of the running spin(), for the stop watchdog
 
 
 def _on_signal(signum, frame):
@@ -49,9 +50,30 @@ def _on_signal(signum, frame):
 
 
 def install_signal_handlers():
-    """Make SIGINT and SIGTERM request a stop instead of raising; call before rclpy.init."""
+    """Make SIGINT and SIGTERM request a stop instead of raising; call before rclpy.init.
+
+    Python runs a signal's handler only when the main thread comes back to Python: a main
+    thread stuck in rclpy's C++ never would. The signal's byte on a wakeup pipe reaches
+    :func:`_watch_stop`'s thread regardless, which gives the spin SPIN_SLICE_S plus
+    SHUTDOWN_GRACE_S to reach its teardown."""
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, _on_signal)
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    threading.Thread(target=_watch_stop, args=(read_fd,), name="stop-watchdog",
+                     daemon=True).start()
+
+
+def _watch_stop(read_fd):
+    """On the first signal while spinning: end the process (:func:`_exit_hung`) unless the
+    spin has reached its teardown (which clears ``_spinning``) within the allowance."""
+    while os.read(read_fd, 64):
+        deadline = time.monotonic() + SPIN_SLICE_S + SHUTDOWN_GRACE_S
+        while _spinning and time.monotonic() < deadline:
+            time.sleep(0.05)
+        if _spinning:
+            _exit_hung(list(_spinning), "the spin did not end after a signal")
 
 
 def spin(node_or_nodes, executor=None):
@@ -75,6 +97,7 @@ def spin(node_or_nodes, executor=None):
         if done is not None:
             done.add_done_callback(request_stop)
     _schedule(nodes)
+    _spinning[:] = nodes
     try:
         while context.ok() and not stop.done() and not _signalled.is_set():
             executor.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
@@ -86,6 +109,7 @@ def spin(node_or_nodes, executor=None):
         if context.ok():
             raise
     finally:
+        _spinning.clear()   # the teardown has its own watchdogs
         _teardown(nodes, executor, context)
 
 
@@ -113,7 +137,8 @@ def _teardown(nodes, executor, context):
 @contextlib.contextmanager
 def _watchdog(nodes):
     """End the process through :func:`_exit_hung` if the block takes over SHUTDOWN_GRACE_S."""
-    guard = threading.Timer(SHUTDOWN_GRACE_S, _exit_hung, args=(nodes,))
+    guard = threading.Timer(SHUTDOWN_GRACE_S, _exit_hung,
+                            args=(nodes, f"shutdown did not finish in {SHUTDOWN_GRACE_S:g} s"))
     guard.daemon = True
     guard.start()
     try:
@@ -145,12 +170,12 @@ def _schedule(nodes):
                     + (", memory locked" if any(n.lock_memory for n in wanted) else ""))
 
 
-def _exit_hung(nodes):
-    """rclpy or Fast DDS did not come back from a teardown step: say where every thread
-    stands (stderr, for the bug report), close what must be closed (a recorder's bag; a
-    no-op once closed) and end the process, rather than leave it for the launcher to kill."""
-    print(f"warning: shutdown did not finish in {SHUTDOWN_GRACE_S:g} s; exiting; threads:",
-          file=sys.stderr, flush=True)
+def _exit_hung(nodes, what: str):
+    """rclpy or Fast DDS did not come back (from the spin after a signal, or from a teardown
+    step): say where every thread stands (stderr, for the bug report), close what must be
+    closed (a recorder's bag; a no-op once closed) and end the process, rather than leave it
+    for the launcher to kill."""
+    print(f"warning: {what}; exiting; threads:", file=sys.stderr, flush=True)
     faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
     for node in nodes:
         close = getattr(node, "close", None)

@@ -58,3 +58,22 @@ def test_rate_between_snapshots(clock):
     s = h.snapshot()
     assert s["rate_hz"] == pytest.approx(998.0)      # steps 0..499 done = k 499 in 0.5 s
     assert s["realtime_factor"] == pytest.approx(0.998)
+
+
+def test_a_nodes_run_rate_survives_a_last_window_without_steps(clock):
+    """The final report of a node that stopped stepping (its controllers stopped first) comes
+    just after a periodic one: its window holds no step, the run's mean rate is unchanged. The
+    no-plant closing line quotes the run's (CI saw "mixer answering 0 states/s" after 2437)."""
+    from tlfm_ros.ros.health_listener import summary_line
+
+    load = loop_health.NodeLoad()
+    for k in range(2001):   # 2000 steps apart over 2 s
+        clock.t = 1.0 + k * 1e-3
+        load.step()
+    first = load.snapshot()
+    clock.t += 0.002
+    last = load.snapshot()
+    assert first["run_steps_per_s"] == pytest.approx(1000.0) and first["run_steps"] == 2001
+    assert last["steps_per_s"] == 0.0 and last["run_steps_per_s"] == first["run_steps_per_s"]
+    line = summary_line("realtime", {"mixer: loop": last})
+    assert line == "tlfm up: realtime; no plant (a driver in its place?): mixer answering 1000 states/s"
