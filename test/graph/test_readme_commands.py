@@ -1,22 +1,26 @@
 """README.md's command blocks are the tested truth: every command in them is run, as written
-but with short durations, in a fresh directory (runs/ relative to it, config/ the repo's), in
-README order, and each must succeed and say what the README says it does.
+but with short durations, in a fresh directory (runs/ relative to it, config/ the repo's), and
+each must succeed and say what the README says it does.
 
-One module-scoped run serves every test here (the graph commands share nothing but the
-order: the realtime run is reported, viewed, played and exported). Reductions, all in
-SHORTER: durations cut, `tlfm reproduce` on the default assumption set only (test_reproduce
-covers the others), the sweep on the README's spec cut to 2 x 2 cases of one controller
-(same keys, same criteria). Commands the README gives without a duration (the live view, the
-namespace, the driver pair) run until a Ctrl-C, as a user stops them. The Quanser commands
-(quanser_driver, rig-check) run on the test double of Quanser's board (test/hil_double), as
-test_quanser_driver does: quanser_driver alone until it is ready, then a Ctrl-C (its closed
-loop with `tlfm up --config quanser_hil`: test_quanser_driver). `make test` is this suite: not
-run from inside it. A README command this module does not know fails the test.
+One module-scoped run serves every test here, in three phases that keep what each command reads
+before it (AFTER): the offline commands and the lockstep graphs two at a time (two cores; no two
+graphs at once, they share the domain), then the realtime graphs one at a time with nothing
+beside them (they judge their own deadlines), then what reads the realtime run, two at a time.
+Reductions, all in SHORTER: durations cut, `tlfm reproduce` on the default assumption set only
+(test_reproduce covers the others), the sweep on the README's spec cut to 2 x 2 cases of one
+controller (same keys, same criteria). Commands the README gives without a duration (the live
+view, the namespace, the driver pair) run until a Ctrl-C, as a user stops them. The Quanser
+commands (quanser_driver, rig-check) run on the test double of Quanser's board
+(test/hil_double), as test_quanser_driver does: quanser_driver alone until it is ready, then a
+Ctrl-C (its closed loop with `tlfm up --config quanser_hil`: test_quanser_driver). `make test`
+is this suite: not run from inside it. A README command this module does not know fails the
+test.
 """
 import re
 import signal
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -185,26 +189,78 @@ def shorter_sweep_spec(cwd: Path) -> None:
     (cwd / "config" / "sweeps" / "delay-payload.yaml").write_text(yaml.safe_dump(spec))
 
 
+#: what a command reads that another command writes: it starts after those have ended
+AFTER = {
+    "tlfm report runs/imp --compare runs/slow": (
+        "tlfm sim --controller composite --scenario impulse --duration 20 --out runs/imp",
+        "tlfm sim --controller slow-only --scenario impulse --duration 20 --out runs/slow"),
+    "tlfm view runs/imp --times 4,5,6": ("tlfm report runs/imp --compare runs/slow",),
+    "tlfm sweep-report runs/dp": ("tlfm sweep config/sweeps/delay-payload.yaml --out runs/dp",),
+    # not a dependency of data: two graphs in one domain would answer each other's topics
+    "tlfm up --mode lockstep --config quanser --duration 5 --out runs/q": ("make demo",),
+    "tlfm validate runs/q/run_bag --out runs/val-q": (
+        "tlfm up --mode lockstep --config quanser --duration 5 --out runs/q",),
+    "tlfm view runs/rt": ("tlfm report runs/rt",),
+}
+#: what reads the realtime run: run after the realtime graphs
+READS_RT = ("tlfm report runs/rt", "tlfm view runs/rt", "tlfm play runs/rt/run_bag --clock",
+            "tlfm export runs/rt/run_bag --out runs/csv")
+
+
+def realtime(command: str) -> bool:
+    """A command that starts a realtime graph or the board's driver (judged by its deadlines)."""
+    return ("--mode realtime" in command or command in PAIR or command in ON_DOUBLE)
+
+
+def phases(commands: list[str]) -> list[list[str]]:
+    """The README's commands in the three phases of the module docstring, README order in each."""
+    rt = [c for c in commands if realtime(c)]
+    reads = [c for c in commands if c in READS_RT]
+    return [[c for c in commands if c not in rt and c not in reads], rt, reads]
+
+
+def run_two_at_a_time(commands: list[str], one) -> dict:
+    """{command: one(command)}, two at once; a command of AFTER waits for what it reads (those
+    come before it in the list, so a waiting command never holds back its own dependency)."""
+    futures = {}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        def after(command):
+            for dep in AFTER.get(command, ()):
+                if dep in futures:
+                    futures[dep].result()
+            return one(command)
+        for command in commands:
+            futures[command] = pool.submit(after, command)
+    return {c: f.result() for c, f in futures.items()}
+
+
 @pytest.fixture(scope="module")
 def readme(tmp_path_factory):
-    """{README command: Result} of the whole README, run in order in a fresh directory."""
+    """{README command: Result} of the whole README, run in a fresh directory."""
     cwd = tmp_path_factory.mktemp("readme")
     shorter_sweep_spec(cwd)
     procs = rosgraph.Processes(tmp_path_factory.mktemp("readme-logs"))
     runner = Runner(cwd, procs, rosgraph.make_env())
+    commands = list(dict.fromkeys(c for c in readme_commands() if c not in NOT_RUN))
+    commands.remove(PAIR[1])   # run with PAIR[0]
+
+    def one(command):
+        if command in UNTIL_CTRL_C:
+            return runner.until_ctrl_c(command, *UNTIL_CTRL_C[command])
+        if command in ON_DOUBLE:
+            return runner.on_double(command)
+        return runner.run(SHORTER.get(command, command))
+
     results = {}
     try:
-        for command in readme_commands():
-            if command in NOT_RUN or command in results:
-                continue
-            if command in PAIR:
+        offline, rt, reads = phases(commands)
+        results.update(run_two_at_a_time(offline, one))
+        for command in rt:
+            if command == PAIR[0]:
                 results[PAIR[0]], results[PAIR[1]] = runner.pair()
-            elif command in UNTIL_CTRL_C:
-                results[command] = runner.until_ctrl_c(command, *UNTIL_CTRL_C[command])
-            elif command in ON_DOUBLE:
-                results[command] = runner.on_double(command)
             else:
-                results[command] = runner.run(SHORTER.get(command, command))
+                results[command] = one(command)
+        results.update(run_two_at_a_time(reads, one))
         print("\nREADME commands, wall s: " + "; ".join(f"{r.wall:.0f} {c}"
                                                       for c, r in results.items()))
         yield cwd, results
@@ -347,6 +403,10 @@ def test_this_module_knows_every_readme_command_and_no_other():
         f"README commands without a check here: {sorted(set(listed) - set(CHECKS) - set(NOT_RUN))}; "
         f"checks of commands no longer in README: {sorted(set(CHECKS) | set(NOT_RUN) - set(listed))}")
     assert set(SHORTER) | set(UNTIL_CTRL_C) | set(PAIR) <= set(listed)
+    assert set(AFTER) | {d for deps in AFTER.values() for d in deps} | set(READS_RT) <= set(listed)
+    order = [c for phase in phases(listed) for c in phase]
+    for command, deps in AFTER.items():   # what a command reads runs before it
+        assert all(order.index(d) < order.index(command) for d in deps), command
 
 
 @pytest.mark.parametrize("command", [c for c in readme_commands() if c not in NOT_RUN])
