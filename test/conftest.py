@@ -27,7 +27,7 @@ def procs(tmp_path):
     """Start processes with procs.start(argv, env); all are stopped by PID afterwards."""
     registry = rosgraph.Processes(tmp_path)
     yield registry
-    registry.stop_all()
+    registry.stop_all(together=True)   # the stops (≈ 1.5 s each) overlap
 
 
 @pytest.fixture

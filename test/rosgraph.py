@@ -131,6 +131,26 @@ class Proc:
         return self.popen.returncode
 
 
+def stop_together(procs, signum=signal.SIGINT, timeout=10.0) -> list[int]:
+    """Send ``signum`` to every process at once, then wait for each (their stops overlap);
+    returns their exit codes (SIGKILL for those still running after ``timeout``)."""
+    for proc in procs:
+        if proc.popen.poll() is None:
+            proc.snapshot_shm()
+            proc.send(signum)
+    deadline = time.monotonic() + timeout
+    codes = []
+    for proc in procs:
+        try:
+            proc.popen.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.send(signal.SIGKILL)
+            proc.popen.wait()
+        proc.send(signal.SIGKILL)  # anything it left in its group
+        codes.append(proc.popen.returncode)
+    return codes
+
+
 class Processes:
     """Starts processes for a test and, as its finaliser, stops every one of them by PID."""
 
@@ -153,16 +173,7 @@ class Processes:
         together: SIGINT to all first, so their stops (≈1.5 s each) overlap; those still
         running 3 s later get SIGKILL."""
         if together:
-            running = [proc for proc in self.started if proc.popen.poll() is None]
-            for proc in running:
-                proc.snapshot_shm()
-                proc.send(signal.SIGINT)
-            deadline = time.monotonic() + 3.0
-            for proc in running:
-                try:
-                    proc.popen.wait(max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    proc.stop(signal.SIGKILL)
+            stop_together(self.started, timeout=3.0)
         for proc in self.started:
             proc.stop(timeout=3.0)
         launcher.remove_stale_shm(set().union(*(proc.shm for proc in self.started)))

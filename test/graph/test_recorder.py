@@ -124,9 +124,8 @@ def test_lockstep_recording_equals_offline_and_sigterm_keeps_the_bag(tmp_path, r
     wall = time.monotonic() - t_start
     assert plant.popen.returncode == 0, plant.stderr()[-3000:]
     time.sleep(0.3)  # the last voltage reaches the recorder as it reached the plant
-    for proc in nodes:
-        assert proc.stop(signal.SIGINT) == 0, proc.stderr()[-2000:]
-    assert rec.stop(signal.SIGINT) == 0, rec.stderr()[-2000:]
+    for proc, code in zip([*nodes, rec], rosgraph.stop_together([*nodes, rec])):
+        assert code == 0, proc.stderr()[-2000:]
     found = re.findall(r"resends=(\d+)", plant.stderr())
     resends = int(found[-1]) if found else 0
     print(f"\nlockstep run of {DURATION} s: {wall:.1f} s wall from plant start to exit, "
