@@ -175,8 +175,9 @@ def test_the_package_root_holds_only_the_command_and_the_contract():
 
 # --- a process loads what it runs ----------------------------------------------------------
 # Every graph start pays each node's start-up (docs/performance.md, "start-up"): numba
-# (≈0.3 s of CPU) and scipy.optimize/scipy.linalg (≈0.4 s) only where a kernel runs or a root
-# or a Riccati equation is solved; plotting and dataframes never in a node.
+# (≈0.3 s of CPU, scipy.linalg with it) only where a kernel runs, scipy.linalg (≈0.2 s) where a
+# Riccati equation is solved, scipy.optimize (≈0.25 s more) in no node; plotting and dataframes
+# never in a node.
 
 NEVER_IN_A_NODE = ("matplotlib", "dask", "pyarrow", "pandas")
 #: process -> (what it runs, Python; the libraries it must not have loaded afterwards)
@@ -193,10 +194,15 @@ LEAN = {
     # the recorder writes a bag: not the reader, not the model
     "recorder": ("import tlfm_ros.nodes.recorder\nfrom tlfm_ros import bag\nbag.BagWriter",
                  ("numba", "scipy", "rosbags.highlevel", *NEVER_IN_A_NODE)),
-    # the loop nodes that run kernels: numba and the modes' root finder, nothing for plots
+    # the loop nodes that run kernels: numba, but no scipy.optimize (the modes' roots are
+    # numpy's) and nothing for plots
     "kernels": ("\n".join(f"import tlfm_ros.nodes.{n}" for n in
                           ("plant", "fast_controller", "slow_controller", "player", "viz")),
-                NEVER_IN_A_NODE),
+                ("scipy.optimize", *NEVER_IN_A_NODE)),
+    # the plant's model, built: its modes solved, its kernels dispatched
+    "model": ("from tlfm_ros.core import params\nfrom tlfm_ros.model.plant import Plant\n"
+              "Plant(params.load()).step(__import__('numpy').zeros(2))",
+              ("scipy.optimize", *NEVER_IN_A_NODE)),
     # `tlfm` itself, before a subcommand is imported
     "cli": ("import tlfm_ros.cli", ("numba", "scipy", "rclpy", *NEVER_IN_A_NODE)),
 }

@@ -103,9 +103,24 @@ class ClampedMassModes:
         }
 
 
-def _roots(length, rho, tip_mass, tip_inertia, n_modes, grid=2000):
-    from scipy.optimize import brentq   # here, not at the top: ≈0.3 s to import, needed only here
+def _bisect(f, lo, hi, xtol=1e-14, max_halvings=200):
+    """The root of ``f`` in each bracket [lo_i, hi_i] (one sign change in each), all brackets
+    halved at once until every one is narrower than ``xtol``. numpy only: scipy.optimize takes
+    ≈ 0.8 s to import, paid by every process that builds the model (plant, controllers)."""
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    f_lo = f(lo)
+    for _ in range(max_halvings):
+        if np.all(hi - lo <= xtol):
+            break
+        mid = 0.5 * (lo + hi)
+        f_mid = f(mid)
+        right = np.sign(f_mid) == np.sign(f_lo)   # the sign changes in [mid, hi]
+        lo, f_lo = np.where(right, mid, lo), np.where(right, f_mid, f_lo)
+        hi = np.where(right, hi, mid)
+    return 0.5 * (lo + hi)
 
+
+def _roots(length, rho, tip_mass, tip_inertia, n_modes, grid=2000):
     f = lambda bl: frequency_determinant(bl, length, rho, tip_mass, tip_inertia)  # noqa: E731
     hi = 4.0
     while hi < 1e4:
@@ -113,9 +128,8 @@ def _roots(length, rho, tip_mass, tip_inertia, n_modes, grid=2000):
         vals = f(g)
         idx = np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)[0]
         # The determinant is smooth (rows divided by cosh βℓ), so every sign change is a root.
-        roots = [brentq(f, g[i], g[i + 1], xtol=1e-14) for i in idx]
-        if len(roots) >= n_modes:
-            return np.array(roots[:n_modes])
+        if len(idx) >= n_modes:
+            return _bisect(f, g[idx[:n_modes]], g[idx[:n_modes] + 1])
         hi *= 2.0
     raise ValueError(f"clamped-mass modes: fewer than {n_modes} roots of the frequency equation "
                      f"below beta*l = {hi:g}")
