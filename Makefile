@@ -30,14 +30,22 @@ demo: $(STAMP)
 	$(ISOLATE) $(VENV)/bin/tlfm demo --out runs/demo
 
 # test: the suite without the slow_e2e combinations (test/README.md); test-all: everything.
-# One test at a time: realtime graph tests beside other work on 2 cores miss their deadlines.
+# Two phases: the tests that start no ROS process two at a time (pytest-xdist, one per core),
+# then the graph tests one at a time (realtime graph tests beside other work on 2 cores miss
+# their deadlines). A phase that collects nothing is an error too (pytest's exit 5).
 PYTEST := $(PY) -m pytest -q
+define phases
+	@for phase in "-n 2 -m 'not graph$(1)'" "-p no:xdist -m 'graph$(1)'"; do \
+	  echo "make: pytest $$phase"; \
+	  eval $(ISOLATE) $(PYTEST) $$phase || { rc=$$?; [ $$rc -ne 5 ] || \
+	    echo "make: pytest collected no tests (exit 5)" >&2; exit $$rc; }; \
+	done
+endef
 test: $(STAMP)
-	$(ISOLATE) $(PYTEST) -m "not slow_e2e" || { rc=$$?; [ $$rc -ne 5 ] || \
-	  echo "make test: pytest collected no tests (exit 5)" >&2; exit $$rc; }
+	$(call phases, and not slow_e2e)
 
 test-all: $(STAMP)
-	$(ISOLATE) $(PYTEST)
+	$(call phases,)
 
 bench: $(STAMP)
 	$(ISOLATE) $(PY) -m bench --out bench/results/latest.json

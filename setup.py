@@ -34,6 +34,8 @@ setup(
             "ros-visualization-msgs", "ros-geometry-msgs",   # the viz node's RViz markers
         ],
         "dev": ["pytest", "mcap", "mcap-ros2-support", "colcon-common-extensions",
+                # `make test` runs the tests that start no ROS process two at a time
+                "pytest-xdist",
                 # test_statespace.py checks the state-space law against python-control's simulation
                 "control",
                 # test_plugin_acceptance.py builds the example plugin offline (no build isolation)
