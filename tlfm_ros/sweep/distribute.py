@@ -92,10 +92,12 @@ def connect(workers: int | None = None, scheduler: str | None = None):
         try:
             yield client
         finally:
-            retire_quietly(client)
-            client.close()
+            with closing_quietly():
+                retire_quietly(client)
+                client.close()
     finally:
-        cluster.close()
+        with closing_quietly():
+            cluster.close()
 
 
 #: what a worker logs (with a traceback) when the scheduler goes before its last heartbeat
@@ -110,6 +112,26 @@ def _mute_heartbeat_error() -> None:
         logging.getLogger(name).setLevel(logging.ERROR)
     logging.getLogger("distributed.worker").addFilter(
         lambda record: HEARTBEAT_ERROR not in record.getMessage())
+
+
+#: loggers of this process (the LocalCluster's nannies live here) that a closing cluster's
+#: races reach: a nanny whose worker exits while it is closing logs an ERROR with a traceback
+#: of its cancelled rpc close (seen with the machine loaded); nothing of it is the sweep's
+CLOSING_LOGGERS = ("distributed.nanny", "distributed.core")
+
+
+@contextlib.contextmanager
+def closing_quietly():
+    """While our LocalCluster closes (only then), its nannies' log records stay unsaid."""
+    loggers = [logging.getLogger(name) for name in CLOSING_LOGGERS]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 def retire_quietly(client: Client) -> None:

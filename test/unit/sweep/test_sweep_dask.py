@@ -155,3 +155,23 @@ batch: 2
     assert sorted(ids) == expected                      # none lost, none twice
     workers_seen = set(store.read(out)["worker"])
     assert len(workers_seen) >= 2 and not math.isnan(len(workers_seen))
+
+
+def test_a_closing_clusters_nanny_records_are_unsaid_only_while_it_closes():
+    """A nanny whose worker exits while our LocalCluster closes logs an ERROR with the traceback
+    of its cancelled rpc close (once, with the machine loaded, under `tlfm sweep`'s output);
+    the same logger's records outside the closing are said."""
+    import logging
+
+    said = []
+    handler = logging.Handler()
+    handler.emit = said.append
+    nanny = logging.getLogger("distributed.nanny")
+    nanny.addHandler(handler)
+    try:
+        with distribute.closing_quietly():
+            nanny.error("_on_worker_exit: CancelledError")
+        nanny.error("a worker died mid-sweep")
+    finally:
+        nanny.removeHandler(handler)
+    assert [r.getMessage() for r in said] == ["a worker died mid-sweep"]
