@@ -17,7 +17,10 @@ with the machine at a load of 7-10 on 2 cores (six users), and the test process 
 0.1 core and 17 threads in both orders (nothing of the lockstep test outlives it). So the
 realtime test now judges by the plant's counts: it waits (bounded) for a second in which the
 plant held a command in HELD of its periods, after the start and after the restart; what the
-probe received is printed only."""
+probe received is printed only. The hold from the dead mixer's last command to the zero is
+read from the probe's samples as a bracket (the samples just before and after each change):
+the probe misses samples around the kill at times (a 1 s gap seen in 1 of 2 runs: the hold
+then reads 1.5-1008 ms), and the command timeout must lie in the bracket."""
 import re
 import signal
 import time
@@ -247,10 +250,16 @@ def test_realtime_mixer_killed_zero_voltage_then_restarted(tmp_path, ros_env, pr
     while held > 0 and np.allclose(v[held - 1], v[first_zero - 1], rtol=0, atol=1e-9):
         held -= 1
     t_last = stamps[held]
+    # What the probe received brackets each change: the last command began after the sample
+    # before ``held`` and the zero after the sample before ``first_zero`` (a best-effort probe
+    # that lagged drops samples: once a 1 s gap at the kill made a 50 ms hold read 1.003 s).
+    # The command timeout must lie in the bracket, within the tolerances.
+    shortest = (stamps[first_zero - 1] - t_last) / S
+    longest = (stamps[first_zero] - stamps[max(held - 1, 0)]) / S
     print(f"\nrealtime: the dead mixer's last command was applied {(t_kill - t_last) / 1e6:.0f} ms "
-          f"before the kill returned")
-    to_zero = (stamps[first_zero] - t_last) / S
-    assert timeout - 0.01 < to_zero < timeout + 0.03, to_zero
+          f"before the kill returned; held {shortest * 1e3:.1f} to {longest * 1e3:.1f} ms by the "
+          f"probe's samples")
+    assert shortest < timeout + 0.03 and longest > timeout - 0.01, (shortest, longest)
     warning = f"no valid command for {timeout:g} s: zero voltage"
     # the plant says a change of the command state at most once a second, and keeps what it
     # said: so its newest such line must be this warning, said at once or within the second
@@ -280,8 +289,9 @@ def test_realtime_mixer_killed_zero_voltage_then_restarted(tmp_path, ros_env, pr
     late = v[stamps > t_heard + 20_000_000]
     heard = np.mean([tuple(np.round(x, 9)) in volts for x in late]) if len(late) else 0.0
     print(f"\nrealtime: the plant held a command in {show(started)} periods per second after "
-          f"the start; mixer SIGKILLed; zero voltage {to_zero * 1e3:.1f} ms after its last "
-          f"command was applied (command_timeout {timeout * 1e3:g} ms); new mixer's commands "
+          f"the start; mixer SIGKILLed; zero voltage {shortest * 1e3:.1f}-{longest * 1e3:.1f} ms "
+          f"after its last command was applied (command_timeout {timeout * 1e3:g} ms); new "
+          f"mixer's commands "
           f"applied {resumed:.1f} s after its start, then held in {show(restarted)} periods per "
           f"second; of the {len(late)} samples the probe received since, {heard:.1%} hold a "
           f"voltage it also received from the new mixer")
