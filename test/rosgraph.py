@@ -122,11 +122,16 @@ class Proc:
         if self.popen.poll() is None:
             self.snapshot_shm()
             self.send(signum)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.send(signal.SIGKILL)
-                self.popen.wait()
+        return self.reap(timeout)
+
+    def reap(self, timeout):
+        """Wait for the exit (SIGKILL after timeout s), then SIGKILL what it left in its group;
+        the exit code."""
+        try:
+            self.popen.wait(max(0.0, timeout))
+        except subprocess.TimeoutExpired:
+            self.send(signal.SIGKILL)
+            self.popen.wait()
         self.send(signal.SIGKILL)  # anything it left in its group
         return self.popen.returncode
 
@@ -139,16 +144,7 @@ def stop_together(procs, signum=signal.SIGINT, timeout=10.0) -> list[int]:
             proc.snapshot_shm()
             proc.send(signum)
     deadline = time.monotonic() + timeout
-    codes = []
-    for proc in procs:
-        try:
-            proc.popen.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            proc.send(signal.SIGKILL)
-            proc.popen.wait()
-        proc.send(signal.SIGKILL)  # anything it left in its group
-        codes.append(proc.popen.returncode)
-    return codes
+    return [proc.reap(deadline - time.monotonic()) for proc in procs]
 
 
 class Processes:
@@ -174,8 +170,9 @@ class Processes:
         running 3 s later get SIGKILL."""
         if together:
             stop_together(self.started, timeout=3.0)
-        for proc in self.started:
-            proc.stop(timeout=3.0)
+        else:
+            for proc in self.started:
+                proc.stop(timeout=3.0)
         launcher.remove_stale_shm(set().union(*(proc.shm for proc in self.started)))
 
 

@@ -318,21 +318,31 @@ def test_launch_kills_stubborn_child_and_removes_its_shm(ros_env, procs):
     assert not _left_behind(files)
 
 
-def test_a_node_hung_in_teardown_closes_then_ends_itself_with_its_stack(ros_env, procs):
-    """rclpy or Fast DDS rarely never returns from destroying a node (one CI run: a mixer
-    killed by `tlfm up`). The node's watchdog then prints where it stands and exits 0 after
-    its own close ran, inside the launcher's timeout."""
-    proc = procs.start(rosgraph.node_argv("launch", "hangs_in_teardown"), ros_env)
+def _ends_itself_after_sigint(procs, env, node, hung_in, once=None):
+    """Launch test node ``node`` (after it prints ``once``, if given), SIGINT it: it must end
+    itself with 0, its stack showing it in ``hung_in``, its close run, nothing killed.
+    Returns (s from the SIGINT to the exit, stderr)."""
+    proc = procs.start(rosgraph.node_argv("launch", node), env)
     pids = _children(proc, 1)
+    if once:
+        assert proc.wait_for_output(once, timeout=30), proc.stderr()
     started = time.monotonic()
     proc.send(signal.SIGINT)
     assert proc.popen.wait(15) == 0, proc.stderr()
     took = time.monotonic() - started
     err = proc.stderr()
-    assert "warning: shutdown did not finish in 3 s; exiting; threads:" in err
-    assert re.search(r'File ".*rosgraph.py", line \d+ in destroy_node', err), err[-2000:]
+    assert re.search(rf'File ".*rosgraph.py", line \d+ in {hung_in}', err), err[-2000:]
     assert "closed" in proc.stdout()
     assert "killed" not in err and not rosgraph.pid_alive(pids[0])
+    return took, err
+
+
+def test_a_node_hung_in_teardown_closes_then_ends_itself_with_its_stack(ros_env, procs):
+    """rclpy or Fast DDS rarely never returns from destroying a node (one CI run: a mixer
+    killed by `tlfm up`). The node's watchdog then prints where it stands and exits 0 after
+    its own close ran, inside the launcher's timeout."""
+    took, err = _ends_itself_after_sigint(procs, ros_env, "hangs_in_teardown", "destroy_node")
+    assert "warning: shutdown did not finish in 3 s; exiting; threads:" in err
     assert 3.0 <= took < launcher.STOP_TIMEOUT_S, took
 
 
@@ -343,18 +353,9 @@ def test_a_node_stuck_in_a_callback_ends_itself_after_a_signal_with_its_stack(ro
     thread's stack, closes the node (its bag) and exits 0 inside the launcher's timeout."""
     from tlfm_ros.ros import runtime
 
-    proc = procs.start(rosgraph.node_argv("launch", "stuck_in_callback"), ros_env)
-    pids = _children(proc, 1)
-    assert proc.wait_for_output("stuck", timeout=30), proc.stderr()
-    started = time.monotonic()
-    proc.send(signal.SIGINT)
-    assert proc.popen.wait(15) == 0, proc.stderr()
-    took = time.monotonic() - started
-    err = proc.stderr()
+    took, err = _ends_itself_after_sigint(procs, ros_env, "stuck_in_callback", "tick",
+                                          once="stuck")
     assert "warning: the spin did not end after a signal; exiting; threads:" in err, err[-2000:]
-    assert re.search(r'File ".*rosgraph.py", line \d+ in tick', err), err[-2000:]
-    assert "closed" in proc.stdout()
-    assert "killed" not in err and not rosgraph.pid_alive(pids[0])
     allowance = runtime.SPIN_SLICE_S + runtime.SHUTDOWN_GRACE_S
     assert allowance <= took < launcher.STOP_TIMEOUT_S, took
 

@@ -41,6 +41,7 @@ _ARRAY_TYPES = (
 _signalled = threading.Event()
 _building = threading.Event()
 _spinning = []   # the nodes of the running spin(), for the stop watchdog
+_spin_over = threading.Event()   # set once the spin has reached its teardown
 
 
 def _on_signal(signum, frame):
@@ -66,13 +67,10 @@ def install_signal_handlers():
 
 
 def _watch_stop(read_fd):
-    """On the first signal while spinning: end the process (:func:`_exit_hung`) unless the
-    spin has reached its teardown (which clears ``_spinning``) within the allowance."""
+    """On a signal while spinning: end the process (:func:`_exit_hung`) unless the spin
+    reaches its teardown (``_spin_over``) within the allowance."""
     while os.read(read_fd, 64):
-        deadline = time.monotonic() + SPIN_SLICE_S + SHUTDOWN_GRACE_S
-        while _spinning and time.monotonic() < deadline:
-            time.sleep(0.05)
-        if _spinning:
+        if _spinning and not _spin_over.wait(SPIN_SLICE_S + SHUTDOWN_GRACE_S):
             _exit_hung(list(_spinning), "the spin did not end after a signal")
 
 
@@ -98,6 +96,7 @@ def spin(node_or_nodes, executor=None):
             done.add_done_callback(request_stop)
     _schedule(nodes)
     _spinning[:] = nodes
+    _spin_over.clear()
     try:
         while context.ok() and not stop.done() and not _signalled.is_set():
             executor.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
@@ -109,7 +108,7 @@ def spin(node_or_nodes, executor=None):
         if context.ok():
             raise
     finally:
-        _spinning.clear()   # the teardown has its own watchdogs
+        _spin_over.set()   # the teardown has its own watchdogs
         _teardown(nodes, executor, context)
 
 
@@ -124,14 +123,19 @@ def _teardown(nodes, executor, context):
         if any([_final_report(node) for node in nodes]):
             time.sleep(FINAL_REPORT_LINGER_S)
         executor.shutdown()
-    for node in nodes:
-        close = getattr(node, "close", None)
-        if callable(close):
-            close()
+    _close(nodes)
     with _watchdog(nodes):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def _close(nodes):
+    """Each node's own ``close`` where it has one (the recorder: its bag; a no-op once closed)."""
+    for node in nodes:
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
 
 
 @contextlib.contextmanager
@@ -177,10 +181,7 @@ def _exit_hung(nodes, what: str):
     for the launcher to kill."""
     print(f"warning: {what}; exiting; threads:", file=sys.stderr, flush=True)
     faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-    for node in nodes:
-        close = getattr(node, "close", None)
-        if callable(close):
-            close()
+    _close(nodes)
     os._exit(0)
 
 

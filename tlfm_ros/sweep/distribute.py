@@ -87,16 +87,15 @@ def connect(workers: int | None = None, scheduler: str | None = None):
         cluster = LocalCluster(n_workers=workers or None, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None,
                                silence_logs=logging.ERROR)
+    client = None
     try:
         client = Client(cluster)
-        try:
-            yield client
-        finally:
-            with closing_quietly():
+        yield client
+    finally:
+        with closing_quietly():   # workers, client, then the scheduler
+            if client is not None:
                 retire_quietly(client)
                 client.close()
-    finally:
-        with closing_quietly():
             cluster.close()
 
 
