@@ -30,12 +30,13 @@ demo: $(STAMP)
 	$(ISOLATE) $(VENV)/bin/tlfm demo --out runs/demo
 
 # test: the suite without the slow_e2e combinations (test/README.md); test-all: everything.
-# Two phases: the tests that start no ROS process two at a time (pytest-xdist, one per core),
-# then the graph tests one at a time (realtime graph tests beside other work on 2 cores miss
-# their deadlines). A phase that collects nothing is an error too (pytest's exit 5).
+# Two phases: every test not judged against the wall clock two at a time (pytest-xdist, one
+# per core; a test file on one worker, so a module's graph starts once), then the tests marked
+# realtime one at a time with nothing beside them (realtime graphs beside other work on 2 cores
+# miss their deadlines). A phase that collects nothing is an error too (pytest's exit 5).
 PYTEST := $(PY) -m pytest -q
 define phases
-	@for phase in "-n 2 -m 'not graph$(1)'" "-p no:xdist -m 'graph$(1)'"; do \
+	@for phase in "-n 2 --dist loadfile -m 'not realtime$(1)'" "-p no:xdist -m 'realtime$(1)'"; do \
 	  echo "make: pytest $$phase"; \
 	  eval $(ISOLATE) $(PYTEST) $$phase || { rc=$$?; [ $$rc -ne 5 ] || \
 	    echo "make: pytest collected no tests (exit 5)" >&2; exit $$rc; }; \

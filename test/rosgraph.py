@@ -44,11 +44,26 @@ TOPIC = "/rosgraph/joint_states"
 NAMES = ["joint_1", "joint_2"]
 
 
+#: the ROS domain IDs the tests use (1 … 232 are valid with Fast DDS's default ports on Linux)
+DOMAINS = range(1, 233)
+
+
+def fresh_domains(count: int = 1) -> list[int]:
+    """``count`` consecutive domain IDs, at random in this pytest worker's share of DOMAINS:
+    graphs of two pytest-xdist workers that run at once never meet."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw"))
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    width = len(DOMAINS) // workers
+    first = DOMAINS[0] + worker * width
+    start = random.randint(first, first + width - count)
+    return list(range(start, start + count))
+
+
 def make_env(domain_id=None):
     """Environment for ROS child processes: loopback discovery, a fresh domain, this repo."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain_id or random.randint(1, 100))
+    env["ROS_DOMAIN_ID"] = str(domain_id or fresh_domains()[0])
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH")]))
     env["PYTHONUNBUFFERED"] = "1"
     env["RCUTILS_COLORIZED_OUTPUT"] = "0"

@@ -5,7 +5,6 @@ second, and never publishes a non-finite number. Each node runs alone in a ROS d
 own (all started at once), so what it publishes comes from the test's messages only.
 """
 import math
-import random
 import re
 import time
 
@@ -33,7 +32,8 @@ from tlfm_ros import contract as c  # noqa: E402
 from tlfm_ros.ros import qos  # noqa: E402
 from tlfm_ros.core.reference import for_loop as make_reference  # noqa: E402
 
-pytestmark = pytest.mark.graph
+# the nodes are realtime; the plant's command timeout to zero is judged to 30 ms
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 NAN, INF = math.nan, math.inf
 S = convert.NS_PER_S
 REJECTED = "rejected message on"
@@ -63,11 +63,11 @@ def nodes(tmp_path_factory):
     plan = {"mixer": ("mixer", "realtime"), "slow_controller": ("slow_controller", "realtime"),
             "fast_controller": ("fast_controller", "realtime"), "plant": ("plant", "plant"),
             "reference": ("reference", "lockstep"), "fast_rig": ("fast_controller", "rig")}
-    base = random.randint(1, 200)
+    domains = rosgraph.fresh_domains(len(plan))
     registry = rosgraph.Processes(tmp)
     out = {}
     for i, (key, (name, config)) in enumerate(plan.items()):
-        env = rosgraph.make_env(domain_id=base + i)
+        env = rosgraph.make_env(domain_id=domains[i])
         args = ["--ros-args", "--params-file", str(files[config]), "-p", "autostart:=true"]
         if config == "lockstep":
             args += ["-p", "use_sim_time:=true"]

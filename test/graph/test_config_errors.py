@@ -1,7 +1,6 @@
 """A bad parameter file stops every node executable and the tools at once: exit code 2, one
 `error:` line on stderr naming the file and the key, no traceback, nothing left running."""
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -73,10 +72,10 @@ def test_every_node_exits_2_on_a_bad_params_file(tmp_path, procs, pairs):
     lines = {}
     for first in range(0, len(runs), WAVE):  # a wave at a time: each start costs ~2 CPU-s
         started = []
-        base = random.randint(101, 200)   # each alone in a domain: they never need to meet
+        domains = rosgraph.fresh_domains(WAVE)   # each alone in a domain: they never meet
         for i, (case, node, path) in enumerate(runs[first:first + WAVE]):
             argv = ["--ros-args", "--params-file", str(path), "-p", "use_sim_time:=true"]
-            env = rosgraph.make_env(domain_id=base + i)
+            env = rosgraph.make_env(domain_id=domains[i])
             started.append((case, node, path, procs.start(node_command(node, argv), env)))
         for case, node, path, proc in started:
             try:

@@ -52,6 +52,7 @@ def test_a_negative_graph_duration_is_refused(command, capsys, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.realtime   # the run's wall time is judged
 def test_a_realtime_duration_ends_a_graph_that_never_closes_the_loop(tmp_path, ros_env, procs):
     """No mixer, so no command ever comes: the duration still counts from the plant's start."""
     code, _, err, wall = tlfm(procs, ros_env, "up", "--mode", "realtime", "--without", "mixer",

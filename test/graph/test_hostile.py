@@ -38,7 +38,8 @@ from tlfm_ros.model.motor import Motor  # noqa: E402
 from tlfm_ros.ros import qos  # noqa: E402
 from tlfm_ros.ros.health_listener import values  # noqa: E402
 
-pytestmark = pytest.mark.graph
+# the plant's stepping rate under the flood and the loop's recovery time are judged
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 COMMANDER = Path(__file__).resolve().parents[1] / "hostile_commander.py"
 #: s of flood. The commander sends its 12 bad kinds one after the other, 10 messages a
 #: millisecond: each kind comes ≈ 800 times a second, and the command a period applies (the

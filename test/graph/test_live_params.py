@@ -55,8 +55,7 @@ def nodes(tmp_path_factory):
     domain of its own (the probe's joint states must reach the slow controller alone):
     {"gains": (env, slow controller), "limits": (env, plant, reference)}."""
     tmp = tmp_path_factory.mktemp("live")
-    gains_env = rosgraph.make_env()
-    limits_env = rosgraph.make_env(int(gains_env["ROS_DOMAIN_ID"]) % 100 + 1)
+    gains_env, limits_env = (rosgraph.make_env(d) for d in rosgraph.fresh_domains(2))
     rt, rig = tmp / "rt.yaml", tmp / "rig_rt.yaml"
     rt.write_text(yaml.safe_dump(P.to_ros()))
     rig.write_text(yaml.safe_dump(params.load("rig", loop__mode="realtime").to_ros()))

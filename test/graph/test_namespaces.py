@@ -25,7 +25,8 @@ from tlfm_ros import contract as c  # noqa: E402
 from tlfm_ros.core import params  # noqa: E402
 from tlfm_ros.ros import qos  # noqa: E402
 
-pytestmark = pytest.mark.graph
+# two realtime graphs side by side (beside other work on 2 cores they miss their deadlines)
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 DURATION = 6.0     # s of closed loop each
 #: rad: the two references differ by these offsets and by the phase between the two reference
 #: nodes' starts, so their gap over a 2 s window varies (0.13 rad rms on a joint seen with a

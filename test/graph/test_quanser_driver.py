@@ -80,6 +80,7 @@ def analog_writes(calls):
     return [c for c in calls if c["call"] == "write_analog"]
 
 
+@pytest.mark.realtime   # the board is sampled at >= 0.9 of its rate
 @pytest.mark.parametrize("rate, stop", [(500.0, signal.SIGINT), (1000.0, signal.SIGTERM)])
 def test_the_graph_closes_the_loop_through_the_driver(rate, stop, tmp_path, ros_env, procs, probe):
     env = env_with_double(ros_env, tmp_path)

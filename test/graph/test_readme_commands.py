@@ -2,10 +2,12 @@
 but with short durations, in a fresh directory (runs/ relative to it, config/ the repo's), and
 each must succeed and say what the README says it does.
 
-One module-scoped run serves every test here, in three phases that keep what each command reads
-before it (AFTER): the offline commands and the lockstep graphs two at a time (two cores; no two
-graphs at once, they share the domain), then the realtime graphs one at a time with nothing
-beside them (they judge their own deadlines), then what reads the realtime run, two at a time.
+Two module-scoped runs serve every test here, each in a directory of its own, in phases that
+keep what each command reads before it (AFTER). The offline run: the offline commands and the
+lockstep graphs two at a time (two cores; no two graphs at once, they share the domain); it
+meets no deadline, so `make test` runs it beside other tests. The realtime run (its tests are
+marked realtime: `make test` runs them alone): the realtime graphs one at a time (they judge
+their own deadlines), then what reads the realtime run, two at a time.
 Reductions, all in SHORTER: durations cut, `tlfm reproduce` on the default assumption set only
 (test_reproduce covers the others), the sweep on the README's spec cut to 2 x 2 cases of one
 controller (same keys, same criteria). Commands the README gives without a duration (the live
@@ -234,15 +236,18 @@ def run_two_at_a_time(commands: list[str], one) -> dict:
     return {c: f.result() for c, f in futures.items()}
 
 
-@pytest.fixture(scope="module")
-def readme(tmp_path_factory):
-    """{README command: Result} of the whole README, run in a fresh directory."""
+def on_the_clock(command: str) -> bool:
+    """A command of the realtime run: a realtime graph, or what reads its bag."""
+    return realtime(command) or command in READS_RT
+
+
+def run_readme(tmp_path_factory, commands: list[str]):
+    """(cwd, {README command: Result}) of ``commands`` in a fresh directory, in the phases of
+    the module docstring (the driver pair's second command runs with its first)."""
     cwd = tmp_path_factory.mktemp("readme")
     shorter_sweep_spec(cwd)
     procs = rosgraph.Processes(tmp_path_factory.mktemp("readme-logs"))
     runner = Runner(cwd, procs, rosgraph.make_env())
-    commands = list(dict.fromkeys(c for c in readme_commands() if c not in NOT_RUN))
-    commands.remove(PAIR[1])   # run with PAIR[0]
 
     def one(command):
         if command in UNTIL_CTRL_C:
@@ -253,7 +258,7 @@ def readme(tmp_path_factory):
 
     results = {}
     try:
-        offline, rt, reads = phases(commands)
+        offline, rt, reads = phases([c for c in commands if c != PAIR[1]])
         results.update(run_two_at_a_time(offline, one))
         for command in rt:
             if command == PAIR[0]:
@@ -263,9 +268,27 @@ def readme(tmp_path_factory):
         results.update(run_two_at_a_time(reads, one))
         print("\nREADME commands, wall s: " + "; ".join(f"{r.wall:.0f} {c}"
                                                       for c, r in results.items()))
-        yield cwd, results
+        return cwd, results
     finally:
         procs.stop_all()
+
+
+def run_commands() -> list[str]:
+    return list(dict.fromkeys(c for c in readme_commands() if c not in NOT_RUN))
+
+
+@pytest.fixture(scope="module")
+def readme_offline(tmp_path_factory):
+    """The README's offline commands and lockstep graphs (no deadline to meet: they run beside
+    other tests in `make test`'s first phase)."""
+    return run_readme(tmp_path_factory, [c for c in run_commands() if not on_the_clock(c)])
+
+
+@pytest.fixture(scope="module")
+def readme_realtime(tmp_path_factory):
+    """The README's realtime graphs, the board's driver, and what reads the realtime run
+    (marked realtime: `make test` runs them alone)."""
+    return run_readme(tmp_path_factory, [c for c in run_commands() if on_the_clock(c)])
 
 
 def closing(err: str) -> str:
@@ -409,9 +432,11 @@ def test_this_module_knows_every_readme_command_and_no_other():
         assert all(order.index(d) < order.index(command) for d in deps), command
 
 
-@pytest.mark.parametrize("command", [c for c in readme_commands() if c not in NOT_RUN])
-def test_every_readme_command_does_what_it_says(command, readme, ros_env):
-    cwd, results = readme
+@pytest.mark.parametrize("command", [
+    pytest.param(c, marks=[pytest.mark.realtime] if on_the_clock(c) else []) for c in run_commands()])
+def test_every_readme_command_does_what_it_says(command, request, ros_env):
+    cwd, results = request.getfixturevalue("readme_realtime" if on_the_clock(command)
+                                           else "readme_offline")
     r = results[command]
     assert r.code == 0, f"{command}: exit {r.code}\n{r.out[-1500:]}\n{r.err[-3000:]}"
     assert "Traceback" not in r.err, r.err[-3000:]
@@ -420,8 +445,9 @@ def test_every_readme_command_does_what_it_says(command, readme, ros_env):
 
 # --- the items of the first-hour issue, on the same runs ------------------------------------------
 
-def test_readme_driver_pair_closes_the_loop(readme, ros_env):
-    _, results = readme
+@pytest.mark.realtime
+def test_readme_driver_pair_closes_the_loop(readme_realtime, ros_env):
+    _, results = readme_realtime
     up, driver = results[PAIR[0]], results[PAIR[1]]
     assert "the fast controller runs its observer" in up.err and "/tlfm/tip_deflection" in up.err
     states = float(re.search(r"mixer answering (\d+) states/s", closing(up.err)).group(1))
@@ -430,10 +456,11 @@ def test_readme_driver_pair_closes_the_loop(readme, ros_env):
     print(f"\ndriver pair: {found.group(0)}; tlfm up: mixer answering {states:g} states/s")
 
 
-def test_readme_realtime_run_is_reported_and_viewed_in_run_time(readme, ros_env):
+@pytest.mark.realtime
+def test_readme_realtime_run_is_reported_and_viewed_in_run_time(readme_realtime, ros_env):
     from tlfm_ros.core import timeseries
 
-    cwd, results = readme
+    cwd, results = readme_realtime
     from tlfm_ros import bag, contract
 
     run_bag = cwd / "runs/rt/run_bag"
@@ -463,19 +490,21 @@ def test_readme_realtime_run_is_reported_and_viewed_in_run_time(readme, ros_env)
     assert (cwd / "runs/rt/report/arm_3d.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_readme_timed_realtime_runs_end_on_time(readme, ros_env):
+@pytest.mark.realtime
+def test_readme_timed_realtime_runs_end_on_time(readme_realtime, ros_env):
     """A timed realtime run ends within its allowance (was test_up's realtime combinations)."""
-    _, results = readme
+    _, results = readme_realtime
     for command, duration in (("tlfm up --mode realtime --duration 10 --out runs/rt", 3.0),
                               ("tlfm up --mode realtime --duration 10 --compose", 3.0),
                               ("tlfm up --mode realtime --duration 10 --rt-priority 50", 2.0)):
         assert results[command].wall < duration + ALLOWANCE_S, (command, results[command].wall)
 
 
-def test_readme_figures_agree(readme, ros_env):
+@pytest.mark.realtime
+def test_readme_figures_agree(readme_realtime, ros_env):
     """The plant's own summary and tlfm up's closing line give the same steps and rate, also
     after a Ctrl-C; composed, every node is charged its own CPU."""
-    _, results = readme
+    _, results = readme_realtime
     for command in ("tlfm up --mode realtime --duration 10 --out runs/rt",
                     "tlfm up --mode realtime --foxglove"):
         err = results[command].err
@@ -488,8 +517,8 @@ def test_readme_figures_agree(readme, ros_env):
     assert len(cpu) == 5 and len(set(cpu.values())) > 1, line
 
 
-def test_readme_sweep_is_quiet_and_shows_progress(readme, ros_env):
-    _, results = readme
+def test_readme_sweep_is_quiet_and_shows_progress(readme_offline, ros_env):
+    _, results = readme_offline
     r = results["tlfm sweep config/sweeps/delay-payload.yaml --out runs/dp"]
     for noise in ("Traceback", "ERROR", "CommClosedError", "heartbeat"):
         assert noise not in r.err + r.out, (r.err + r.out)[-3000:]
@@ -497,8 +526,8 @@ def test_readme_sweep_is_quiet_and_shows_progress(readme, ros_env):
     assert progress[-1:] == ["100"] and len(progress) >= 2, r.err
 
 
-def test_readme_reproduce_into_a_log_writes_lines_not_a_bar(readme, ros_env):
-    _, results = readme
+def test_readme_reproduce_into_a_log_writes_lines_not_a_bar(readme_offline, ros_env):
+    _, results = readme_offline
     err = results["tlfm reproduce --out runs/claims"].err
     assert "\r" not in err
     lines = [ln for ln in err.splitlines() if ln.startswith("reproduce:")]

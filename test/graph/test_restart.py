@@ -44,7 +44,8 @@ from tlfm_ros.ros.lifecycle_client import LifecycleClient  # noqa: E402
 from tlfm_ros.ros.health_listener import values  # noqa: E402
 from tlfm_ros.offline.sim import simulate  # noqa: E402
 
-pytestmark = pytest.mark.graph
+# the realtime hold is judged against the command timeout; both tests in the old order
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]
 S = convert.NS_PER_S
 #: the fraction of a second's periods in which the plant must hold a mixer's command: the
 #: loop's own count; it is reached within seconds once the five processes have warmed up,

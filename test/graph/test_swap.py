@@ -71,6 +71,7 @@ def driver_command(name, tmp_path):
 # shipped example driver, judged on its tracking
 # slow_e2e: in make test the README driver pair (test_readme_commands: the same example_driver
 # and `tlfm up --without plant`, > 100 commands, 0 rejected) closes this loop
+@pytest.mark.realtime   # judged on its tracking, under SCHED_FIFO where permitted
 @pytest.mark.slow_e2e
 @pytest.mark.parametrize("name", ["example_driver"])
 def test_controllers_close_the_loop_on_a_driver(name, tmp_path, ros_env, procs, probe):

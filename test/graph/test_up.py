@@ -37,8 +37,9 @@ def up(procs, env, tmp_path, *args):
 def combination(mode, compose, record, slow=False):
     ids = "-".join(filter(None, [mode, "compose" if compose else "processes",
                                  "record" if record else ""]))
-    return pytest.param(mode, compose, record, id=ids,
-                        marks=[pytest.mark.slow_e2e] if slow else [])
+    return pytest.param(mode, compose, record, id=ids,   # realtime: steps and wall time judged
+                        marks=([pytest.mark.slow_e2e] if slow else [])
+                        + ([pytest.mark.realtime] if mode == "realtime" else []))
 
 
 #: mode x compose x record: `make test` runs a pairwise cover (every pair of two options'
@@ -130,6 +131,7 @@ def test_lockstep_without_the_plant_is_refused_in_one_line(refused):
     assert "lockstep needs the plant" in err and wall < 30
 
 
+@pytest.mark.realtime
 @pytest.mark.slow_e2e   # make test: test_readme_commands' driver pair (the README's `tlfm up
 # --without plant` and example_driver: > 100 commands, 0 rejected) and test_quanser_driver
 def test_realtime_without_the_plant_drives_a_driver(tmp_path, ros_env, procs, probe):
