@@ -209,6 +209,7 @@ def test_bad_samples_are_rejected_with_a_log_line_and_good_ones_drawn(ros_env, p
     assert {("arm", 0), ("arm", 1), ("arm", 2)} <= arm
 
 
+@pytest.mark.realtime   # display copies counted over 2 s of wall time
 def test_the_plant_repeats_every_nth_state_for_viewers(tmp_path, ros_env, procs, probe):
     """contract.DISPLAY: the plant's display-rate copies are its states of the same stamps, one
     in loop.rate / viz.display_rate, so the viz node never reads the loop's 1 kHz topics."""
