@@ -92,6 +92,23 @@ def kill(proc):
     proc.popen.wait(5)
 
 
+def unheard(probe, mixer, reports) -> str:
+    """What a restarted mixer that nobody hears looks like from outside: who publishes and
+    reads the mixer's topics as the probe's graph sees them (discovery), the plant's own
+    command count, and the mixer's threads (its stack dump on SIGUSR1, runtime.run)."""
+    def who(info):
+        return sorted(f"{i.node_namespace}/{i.node_name}" for i in info)
+    graph = "; ".join(
+        f"{topic}: publishers {who(probe.node.get_publishers_info_by_topic(topic))}, "
+        f"subscribers {who(probe.node.get_subscriptions_info_by_topic(topic))}"
+        for topic in (c.SLOW_TORQUE, c.FAST_TORQUE, c.MOTOR_VOLTAGE_STAMPED))
+    commands = [r["plant: command"]["commands"] for r in reports[-3:] if "plant: command" in r]
+    mixer.send(signal.SIGUSR1)
+    time.sleep(0.5)
+    return (f"graph seen by the probe: {graph}; the plant's command count in its last reports "
+            f"{commands}; mixer: {mixer.stderr()[-4000:]}")
+
+
 def log_stamps(proc, text):
     """System-time stamps (ns) of the log lines containing text."""
     return [int(float(re.search(r"\] \[(\d+\.\d+)\]", ln).group(1)) * 1e9)
@@ -277,7 +294,7 @@ def test_realtime_mixer_killed_zero_voltage_then_restarted(tmp_path, ros_env, pr
     t_restart = time.monotonic()
     nodes["mixer"] = procs.start_node("mixer", ros_env, *node_args(pfile, "realtime"))
     assert spin_until(probe, commands_applied, 30, [plant]), (
-        f"probe heard {len(volts)} voltages; mixer: {nodes['mixer'].stderr()[-2000:]}; "
+        f"probe heard {len(volts)} voltages; {unheard(probe, nodes['mixer'], reports)}; "
         f"plant: {plant.stderr()[-1500:]}")
     resumed = time.monotonic() - t_restart
     # compare from when the probe, too, hears the new mixer (its discovery may come later)
