@@ -134,10 +134,15 @@ class Proc:
 
     def stop(self, signum=signal.SIGINT, timeout=5.0):
         """Send signum, wait; SIGKILL after timeout. Returns the exit code."""
+        self.interrupt(signum)
+        return self.reap(timeout)
+
+    def interrupt(self, signum=signal.SIGINT):
+        """Send ``signum`` if it is still running, its Fast DDS files noted first (removed at
+        teardown)."""
         if self.popen.poll() is None:
             self.snapshot_shm()
             self.send(signum)
-        return self.reap(timeout)
 
     def reap(self, timeout):
         """Wait for the exit (SIGKILL after timeout s), then SIGKILL what it left in its group;
@@ -155,9 +160,7 @@ def stop_together(procs, signum=signal.SIGINT, timeout=10.0) -> list[int]:
     """Send ``signum`` to every process at once, then wait for each (their stops overlap);
     returns their exit codes (SIGKILL for those still running after ``timeout``)."""
     for proc in procs:
-        if proc.popen.poll() is None:
-            proc.snapshot_shm()
-            proc.send(signum)
+        proc.interrupt(signum)
     deadline = time.monotonic() + timeout
     return [proc.reap(deadline - time.monotonic()) for proc in procs]
 

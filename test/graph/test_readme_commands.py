@@ -214,11 +214,15 @@ def realtime(command: str) -> bool:
     return ("--mode realtime" in command or command in PAIR or command in ON_DOUBLE)
 
 
+def on_the_clock(command: str) -> bool:
+    """A command of the realtime run: a realtime graph, or what reads its bag."""
+    return realtime(command) or command in READS_RT
+
+
 def phases(commands: list[str]) -> list[list[str]]:
     """The README's commands in the three phases of the module docstring, README order in each."""
-    rt = [c for c in commands if realtime(c)]
-    reads = [c for c in commands if c in READS_RT]
-    return [[c for c in commands if c not in rt and c not in reads], rt, reads]
+    return [[c for c in commands if not on_the_clock(c)], [c for c in commands if realtime(c)],
+            [c for c in commands if c in READS_RT]]
 
 
 def run_two_at_a_time(commands: list[str], one) -> dict:
@@ -234,11 +238,6 @@ def run_two_at_a_time(commands: list[str], one) -> dict:
         for command in commands:
             futures[command] = pool.submit(after, command)
     return {c: f.result() for c, f in futures.items()}
-
-
-def on_the_clock(command: str) -> bool:
-    """A command of the realtime run: a realtime graph, or what reads its bag."""
-    return realtime(command) or command in READS_RT
 
 
 def run_readme(tmp_path_factory, commands: list[str]):
